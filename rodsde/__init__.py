@@ -1,0 +1,52 @@
+import importlib.metadata
+
+import jax
+
+
+# Stiff filaments need double precision: relaxation rates span six decades.
+jax.config.update("jax_enable_x64", True)
+
+from ._energy import (
+    ElasticEnergy as ElasticEnergy,
+    elastic_energy as elastic_energy,
+    Strains as Strains,
+    strains as strains,
+    twist_density as twist_density,
+)
+from ._frames import (
+    AbstractFrame as AbstractFrame,
+    curvature_binormals as curvature_binormals,
+    LabFrame as LabFrame,
+    material_frames as material_frames,
+    parallel_transport as parallel_transport,
+    tangents as tangents,
+    TransportFrame as TransportFrame,
+)
+from ._mobility import (
+    AbstractMobility as AbstractMobility,
+    FreeDraining as FreeDraining,
+    rotne_prager as rotne_prager,
+    RotnePrager as RotnePrager,
+)
+from ._protocols import (
+    AbstractDrive as AbstractDrive,
+    ConstantDrive as ConstantDrive,
+    step_ramp as step_ramp,
+    StepDrive as StepDrive,
+)
+from ._rod import Rod as Rod
+from ._shapes import (
+    arc as arc,
+    from_configuration as from_configuration,
+    straight as straight,
+    twirling_profile as twirling_profile,
+    twirling_state as twirling_state,
+)
+from ._units import (
+    critical_frequency_theory as critical_frequency_theory,
+    PhysicalParameters as PhysicalParameters,
+    ReducedParameters as ReducedParameters,
+)
+
+
+__version__ = importlib.metadata.version("rodsde")

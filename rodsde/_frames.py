@@ -1,0 +1,173 @@
+"""Tangents, reference frames and material frames of a bead chain.
+
+Each bond k carries a tangent t_k and a material frame (d1_k, d2_k, t_k). The material
+frame is stored as an angle theta_k measured from a *reference* normal n_k(r), a function
+of the positions only:
+
+    d1 = cos(theta) n + sin(theta) b,   d2 = -sin(theta) n + cos(theta) b,   b = t x n,
+
+which is the paper's e1 + i e2 = exp(-i theta) (n + i b). Two references are offered:
+
+- `TransportFrame` (default): n_1 is y^ parallel-transported from x^ to t_1, and each
+  n_k is n_{k-1} parallel-transported from t_{k-1} to t_k (a discrete Bishop frame).
+  It is defined for every tangent direction; it fails only for a bond that turns back
+  exactly onto its neighbour (or a first bond along -x^), which the bend energy forbids.
+  It has no reference twist, so the twist density is exactly (theta_k - theta_{k-1})/a.
+- `LabFrame`: the paper's n = t x z^ / |t x z^| (Allison et al. 1989), singular where a
+  tangent points along +-z^.
+"""
+
+import abc
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+
+__all__ = [
+    "AbstractFrame",
+    "LabFrame",
+    "TransportFrame",
+    "bond_vectors",
+    "tangents",
+    "parallel_transport",
+    "signed_angle",
+    "material_frames",
+    "curvature_binormals",
+]
+
+
+def bond_vectors(positions: Float[Array, "beads 3"]) -> Float[Array, "bonds 3"]:
+    """u_k = r_{k+1} - r_k."""
+    return positions[1:] - positions[:-1]
+
+
+def tangents(positions: Float[Array, "beads 3"]) -> Float[Array, "bonds 3"]:
+    """Unit tangents t_k = u_k / |u_k|."""
+    u = bond_vectors(positions)
+    return u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+
+
+def parallel_transport(
+    t_from: Float[Array, "*batch 3"],
+    t_to: Float[Array, "*batch 3"],
+    v: Float[Array, "*batch 3"],
+) -> Float[Array, "*batch 3"]:
+    """Rotate `v` by the minimal rotation that takes unit `t_from` to unit `t_to`.
+
+    Written without the rotation angle, P v = c v + k x v + (k.v) k / (1 + c) with
+    c = t_from . t_to and k = t_from x t_to, so it is smooth everywhere except at
+    t_to = -t_from.
+    """
+    c = jnp.sum(t_from * t_to, axis=-1, keepdims=True)
+    k = jnp.cross(t_from, t_to)
+    kv = jnp.sum(k * v, axis=-1, keepdims=True)
+    return c * v + jnp.cross(k, v) + kv * k / (1 + c)
+
+
+def signed_angle(
+    u: Float[Array, "*batch 3"], v: Float[Array, "*batch 3"], axis: Float[Array, "*batch 3"]
+) -> Float[Array, " *batch"]:
+    """Angle in (-pi, pi] that rotates `u` onto `v` about `axis` (all normal to `axis`)."""
+    sin = jnp.sum(jnp.cross(u, v) * axis, axis=-1)
+    cos = jnp.sum(u * v, axis=-1)
+    return jnp.arctan2(sin, cos)
+
+
+def _orthonormalise(n, t):
+    n = n - jnp.sum(n * t, axis=-1, keepdims=True) * t
+    return n / jnp.linalg.norm(n, axis=-1, keepdims=True)
+
+
+class AbstractFrame(eqx.Module):
+    """A reference normal n_k(t_1, ..., t_N) for every bond."""
+
+    @abc.abstractmethod
+    def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
+        """Reference normals, unit and normal to the tangents."""
+
+    def reference_twist(
+        self, t: Float[Array, "bonds 3"], n: Float[Array, "bonds 3"]
+    ) -> Float[Array, " bonds-1"]:
+        """Twist of the reference itself between consecutive bonds (rad): the angle
+        about t_k from the parallel transport of n_{k-1} to n_k."""
+        transported = parallel_transport(t[:-1], t[1:], n[:-1])
+        return signed_angle(transported, n[1:], t[1:])
+
+    def twist_rates(
+        self, t: Float[Array, "bonds 3"], t_dot: Float[Array, "bonds 3"]
+    ) -> Float[Array, " bonds"]:
+        """-b_k . dn_k/dt for tangents moving at `t_dot`: the rate at which theta must
+        change for the material frames not to spin about their tangents (eq. 5b)."""
+        n, n_dot = jax.jvp(self.normals, (t,), (t_dot,))
+        return -jnp.sum(jnp.cross(t, n) * n_dot, axis=-1)
+
+
+class TransportFrame(AbstractFrame):
+    """Space-parallel-transported (Bishop) reference, started from y^ on the x^ axis.
+
+    Singularity-free for every tangent direction; has zero reference twist.
+    """
+
+    def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
+        ex = jnp.zeros(3, t.dtype).at[0].set(1.0)
+        ey = jnp.zeros(3, t.dtype).at[1].set(1.0)
+        n0 = _orthonormalise(parallel_transport(ex, t[0], ey), t[0])
+
+        def step(n_prev, ts):
+            t_prev, t_next = ts
+            n = _orthonormalise(parallel_transport(t_prev, t_next, n_prev), t_next)
+            return n, n
+
+        _, rest = jax.lax.scan(step, n0, (t[:-1], t[1:]), unroll=True)
+        return jnp.concatenate([n0[None], rest], axis=0)
+
+    def reference_twist(self, t, n):
+        return jnp.zeros(t.shape[0] - 1, t.dtype)
+
+    def twist_rates(self, t, t_dot):
+        # Closed form of the derivative of the transport chain (no sequential JVP): the
+        # holonomy of transporting n_{k-1} to n_k changes at the rate
+        # kb_k . (t_{k-1}' + t_k') / 2 with kb_k = 2 t_{k-1} x t_k / (1 + t_{k-1} . t_k)
+        # (Bergou et al. 2008), accumulated from the base where t_0 = x^ is fixed.
+        ex = jnp.zeros((1, 3), t.dtype).at[0, 0].set(1.0)
+        t_prev = jnp.concatenate([ex, t[:-1]])
+        dt_prev = jnp.concatenate([jnp.zeros_like(ex), t_dot[:-1]])
+        c = jnp.sum(t_prev * t, axis=-1, keepdims=True)
+        kb = 2 * jnp.cross(t_prev, t) / (1 + c)
+        rate = 0.5 * jnp.sum(kb * (dt_prev + t_dot), axis=-1)
+        return jnp.cumsum(rate)
+
+
+class LabFrame(AbstractFrame):
+    """The paper's laboratory reference n = t x z^ / |t x z^|.
+
+    Undefined where a tangent is parallel to z^: use only for shapes that stay away from
+    the z axis, e.g. to compare with the paper's formulation.
+    """
+
+    def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
+        ez = jnp.zeros(3, t.dtype).at[2].set(1.0)
+        n = jnp.cross(t, jnp.broadcast_to(ez, t.shape))
+        return n / jnp.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def material_frames(
+    t: Float[Array, "bonds 3"], n: Float[Array, "bonds 3"], theta: Float[Array, " bonds"]
+) -> tuple[Float[Array, "bonds 3"], Float[Array, "bonds 3"]]:
+    """Material directors (d1, d2) from tangents, reference normals and twist angles."""
+    b = jnp.cross(t, n)
+    c, s = jnp.cos(theta)[:, None], jnp.sin(theta)[:, None]
+    return c * n + s * b, -s * n + c * b
+
+
+def curvature_binormals(t: Float[Array, "bonds 3"]) -> Float[Array, "bonds-1 3"]:
+    """Dimensionless curvature binormal at each interior bead.
+
+    kappa b_i = 2 (t_{i-1} x t_i) / |t_{i-1} + t_i|, of magnitude 2 sin(phi_i / 2) with
+    phi_i the turning angle: exactly a/rho for beads on a circle of radius rho.
+    """
+    t0, t1 = t[:-1], t[1:]
+    cross = jnp.cross(t0, t1)
+    return 2 * cross / jnp.linalg.norm(t0 + t1, axis=-1, keepdims=True)

@@ -1,0 +1,111 @@
+"""Translational mobility of the beads: Rotne-Prager(-Yamakawa) or free-draining.
+
+Units: mobility in mu0 = 1 / (3 pi eta a), lengths in a (bead diameter; radius a/2).
+Matrices act on flattened positions, coordinate 3 i + alpha for bead i.
+"""
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+
+__all__ = ["AbstractMobility", "RotnePrager", "FreeDraining", "rotne_prager"]
+
+
+def _rpy_scalars(dr: Float[Array, "*batch 3"]):
+    """Coefficients (iso, aniso, r^) of mu = iso I + aniso r^ r^ for separations `dr`."""
+    r2 = jnp.sum(dr**2, axis=-1)
+    zero = r2 == 0
+    # Double-where guard: no sqrt(0) for self pairs, so gradients stay finite.
+    r = jnp.sqrt(jnp.where(zero, 1.0, r2))
+    rhat = dr / r[..., None]
+    far = (r >= 1.0) & ~zero
+    r_far = jnp.where(far, r, 1.0)
+    r_near = jnp.where(far | zero, 0.0, r)
+    iso = jnp.where(far, 3 / (8 * r_far) * (1 + 1 / (6 * r_far**2)), 1 - 9 * r_near / 16)
+    aniso = jnp.where(far, 3 / (8 * r_far) * (1 - 1 / (2 * r_far**2)), 3 * r_near / 16)
+    return iso, aniso, rhat
+
+
+def rotne_prager(positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
+    """Rotne-Prager-Yamakawa mobility of spheres of diameter 1, in units mu0.
+
+    For r >= a: mu_ij = 3/(8 r) [(1 + 1/(6 r^2)) I + (1 - 1/(2 r^2)) r^ r^], the paper's
+    tensor. For overlapping beads (r < a) the Yamakawa branch
+    mu_ij = (1 - 9r/16) I + (3r/16) r^ r^ keeps the matrix positive definite; at r = 0
+    it is the self-mobility I. Both branches are divergence-free.
+    """
+    n = positions.shape[0]
+    dr = positions[:, None, :] - positions[None, :, :]
+    iso, aniso, rhat = _rpy_scalars(dr)
+    rhat_t = jnp.moveaxis(rhat, -1, 1)  # (i, alpha, j)
+    eye3 = jnp.eye(3, dtype=positions.dtype)
+    blocks = (
+        iso[:, None, :, None] * eye3[None, :, None, :]
+        + aniso[:, None, :, None] * rhat_t[:, :, :, None] * rhat_t.transpose(0, 2, 1)[:, None]
+    )
+    return blocks.reshape(3 * n, 3 * n)
+
+
+class AbstractMobility(eqx.Module):
+    """Maps positions to the 3(N+1) x 3(N+1) translational mobility (units mu0)."""
+
+    @abc.abstractmethod
+    def __call__(
+        self, positions: Float[Array, "beads 3"]
+    ) -> Float[Array, "3*beads 3*beads"]:
+        """The mobility matrix, symmetric positive definite."""
+
+    def apply(
+        self, positions: Float[Array, "beads 3"], force: Float[Array, "beads 3"]
+    ) -> Float[Array, "beads 3"]:
+        """Velocities mu F (a / tau0) for forces F (k_BT / a)."""
+        n = positions.shape[0]
+        return (self(positions) @ force.reshape(-1)).reshape(n, 3)
+
+    def columns(
+        self, positions: Float[Array, "beads 3"], beads: tuple[int, ...]
+    ) -> Float[Array, "3*beads 3*k"]:
+        """The columns of the mobility belonging to `beads`."""
+        cols = [3 * b + a for b in beads for a in range(3)]
+        return self(positions)[:, cols]
+
+
+class RotnePrager(AbstractMobility):
+    """Rotne-Prager-Yamakawa hydrodynamic interactions (the paper's choice)."""
+
+    def __call__(self, positions):
+        return rotne_prager(positions)
+
+    def apply(self, positions, force):
+        # Matrix-free: v_i = sum_j iso_ij F_j + aniso_ij (r^_ij . F_j) r^_ij.
+        dr = positions[:, None, :] - positions[None, :, :]
+        iso, aniso, rhat = _rpy_scalars(dr)
+        proj = jnp.sum(rhat * force[None, :, :], axis=-1)
+        return iso @ force + jnp.sum((aniso * proj)[..., None] * rhat, axis=1)
+
+    def columns(self, positions, beads):
+        n = positions.shape[0]
+        out = []
+        for b in beads:
+            iso, aniso, rhat = _rpy_scalars(positions - positions[b])
+            eye3 = jnp.eye(3, dtype=positions.dtype)
+            blk = iso[:, None, None] * eye3 + aniso[:, None, None] * rhat[:, :, None] * rhat[:, None, :]
+            out.append(blk.reshape(3 * n, 3))
+        return jnp.concatenate(out, axis=1)
+
+
+class FreeDraining(AbstractMobility):
+    """No hydrodynamic interactions: mu_ij = delta_ij mu0 I."""
+
+    def __call__(self, positions):
+        return jnp.eye(positions.size, dtype=positions.dtype)
+
+    def apply(self, positions, force):
+        return force
+
+    def columns(self, positions, beads):
+        cols = [3 * b + a for b in beads for a in range(3)]
+        return jnp.eye(positions.size, dtype=positions.dtype)[:, cols]

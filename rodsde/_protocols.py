@@ -1,0 +1,74 @@
+"""Drive schedules omega(t) for the base rotation theta_1' = omega(t).
+
+Frequencies in reduced units mu0 k_BT / a^2, times in tau0 = a^2 / (mu0 k_BT).
+"""
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+
+__all__ = ["AbstractDrive", "ConstantDrive", "StepDrive", "step_ramp"]
+
+
+class AbstractDrive(eqx.Module):
+    """A drive frequency as a function of time."""
+
+    @abc.abstractmethod
+    def __call__(self, t: Float[ArrayLike, ""]) -> Float[Array, ""]:
+        """omega(t) in reduced units."""
+
+
+class ConstantDrive(AbstractDrive):
+    """omega(t) = omega."""
+
+    omega: Float[Array, ""]
+
+    def __init__(self, omega: Float[ArrayLike, ""]):
+        self.omega = jnp.asarray(omega, dtype=float)
+
+    def __call__(self, t):
+        return self.omega
+
+
+class StepDrive(AbstractDrive):
+    """Piecewise-constant omega: `omegas[k]` for `k * hold <= t < (k + 1) * hold`,
+    and the last value afterwards (the paper's stepwise ramps, Fig. 1e-f)."""
+
+    omegas: Float[Array, " levels"]
+    hold: Float[Array, ""]
+
+    def __init__(self, omegas: Float[ArrayLike, " levels"], hold: Float[ArrayLike, ""]):
+        omegas = np.asarray(omegas, dtype=float)
+        if omegas.ndim != 1 or omegas.size == 0 or not np.all(np.isfinite(omegas)):
+            raise ValueError("omegas must be a non-empty 1-d array of finite frequencies.")
+        if not np.isfinite(hold) or float(hold) <= 0:
+            raise ValueError(f"hold (time per level, tau0) must be > 0, got {hold!r}.")
+        self.omegas = jnp.asarray(omegas)
+        self.hold = jnp.asarray(hold, dtype=float)
+
+    def __call__(self, t):
+        k = jnp.clip(jnp.floor(t / self.hold), 0, self.omegas.shape[0] - 1)
+        return self.omegas[k.astype(int)]
+
+    def level_times(self) -> Float[Array, " levels"]:
+        """Start time of every level (tau0)."""
+        return jnp.arange(self.omegas.shape[0]) * self.hold
+
+
+def step_ramp(
+    start: float, stop: float, step: float, hold: float, down: bool = False
+) -> StepDrive:
+    """Levels start, start + step, ..., stop (inclusive); with `down=True` the ramp goes
+    back down to `start` afterwards (a hysteresis loop)."""
+    if step <= 0:
+        raise ValueError(f"step must be > 0, got {step!r}.")
+    n = int(round((stop - start) / step))
+    if n < 0:
+        raise ValueError(f"stop ({stop}) must be >= start ({start}).")
+    up = start + step * np.arange(n + 1)
+    levels = np.concatenate([up, up[-2::-1]]) if down else up
+    return StepDrive(levels, hold)
