@@ -34,7 +34,27 @@ from ._protocols import (
     step_ramp as step_ramp,
     StepDrive as StepDrive,
 )
+from ._brownian import StepBrownianPath as StepBrownianPath
+from ._io import open_results as open_results, ResultsFile as ResultsFile
+from ._observables import (
+    azimuth_rate as azimuth_rate,
+    base_velocity as base_velocity,
+    classify as classify,
+    crankshaft_frequency as crankshaft_frequency,
+    end_radius as end_radius,
+    observables as observables,
+)
+from ._plot import plot_run as plot_run
 from ._rod import Rod as Rod
+from ._run import ChunkReport as ChunkReport, RunConfig as RunConfig, simulate as simulate
+from ._solve import (
+    max_stable_step as max_stable_step,
+    solve_deterministic as solve_deterministic,
+    solve_thermal as solve_thermal,
+    Solution as Solution,
+    stiffness as stiffness,
+)
+from ._solvers import GeometricEulerMaruyama as GeometricEulerMaruyama
 from ._shapes import (
     arc as arc,
     from_configuration as from_configuration,

@@ -21,6 +21,10 @@ class AbstractDrive(eqx.Module):
     def __call__(self, t: Float[ArrayLike, ""]) -> Float[Array, ""]:
         """omega(t) in reduced units."""
 
+    @abc.abstractmethod
+    def phase(self, t: Float[ArrayLike, ""]) -> Float[Array, ""]:
+        """Drive angle Theta(t) = integral of omega from 0 to t (rad)."""
+
 
 class ConstantDrive(AbstractDrive):
     """omega(t) = omega."""
@@ -32,6 +36,9 @@ class ConstantDrive(AbstractDrive):
 
     def __call__(self, t):
         return self.omega
+
+    def phase(self, t):
+        return self.omega * t
 
 
 class StepDrive(AbstractDrive):
@@ -53,6 +60,11 @@ class StepDrive(AbstractDrive):
     def __call__(self, t):
         k = jnp.clip(jnp.floor(t / self.hold), 0, self.omegas.shape[0] - 1)
         return self.omegas[k.astype(int)]
+
+    def phase(self, t):
+        k = jnp.clip(jnp.floor(t / self.hold), 0, self.omegas.shape[0] - 1).astype(int)
+        before = self.hold * (jnp.cumsum(self.omegas) - self.omegas)
+        return before[k] + self.omegas[k] * (t - k * self.hold)
 
     def level_times(self) -> Float[Array, " levels"]:
         """Start time of every level (tau0)."""

@@ -1,7 +1,10 @@
 """The driven bead-chain filament: energy, forces, mobility, constraints, drift and noise.
 
 State vector `y` (shape `(4N + 3,)`): the bead positions r (N+1, 3) flattened, then the
-twist angles theta (N,) of the bonds' material frames about their reference normals.
+co-rotating twist angles psi_k = theta_k - Theta(t) (N,), where theta_k is the angle of
+bond k's material frame from its reference normal and Theta(t) the drive phase. In these
+variables the twirling state is a fixed point and the angles stay bounded however long
+the rod spins, so step-size control on them is meaningful.
 Reduced units throughout: length a, energy k_BT, time tau0 = a^2 / (mu0 k_BT).
 """
 
@@ -89,14 +92,14 @@ class Rod(eqx.Module):
         bend_modulus: Float[ArrayLike, ""],
         twist_modulus: Float[ArrayLike, ""],
         stretch_modulus: Float[ArrayLike, ""] | None = None,
-        intrinsic_strain: Float[ArrayLike, "3"] = (0.0, 0.0, 0.0),
+        intrinsic_strain: Float[ArrayLike, "3"] | tuple[float, float, float] = (0.0, 0.0, 0.0),
         rotational_mobility: Float[ArrayLike, ""] = 3.0,
         temperature: Float[ArrayLike, ""] = 0.0,
         external_force: Float[ArrayLike, ""] = 0.0,
         drive: AbstractDrive | float = 0.0,
         mobility: AbstractMobility | None = None,
         frame: AbstractFrame | None = None,
-        base: Literal["clamped", "axial", "free"] = "clamped",
+        base: str = "clamped",
     ):
         if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 2:
             raise ValueError(f"n_bonds (N) must be an integer >= 2, got {n_bonds!r}.")
@@ -192,14 +195,21 @@ class Rod(eqx.Module):
     def unpack(
         self, y: Float[Array, " state"]
     ) -> tuple[Float[Array, "beads 3"], Float[Array, " bonds"]]:
-        """Split the state into positions (beads, 3) and twist angles (bonds,)."""
+        """Split the state into positions (beads, 3) and co-rotating angles psi (bonds,)."""
         k = 3 * self.n_beads
         return y[:k].reshape(self.n_beads, 3), y[k:]
 
     def pack(
-        self, positions: Float[Array, "beads 3"], theta: Float[Array, " bonds"]
+        self, positions: Float[Array, "beads 3"], psi: Float[Array, " bonds"]
     ) -> Float[Array, " state"]:
-        return jnp.concatenate([jnp.ravel(positions), theta])
+        return jnp.concatenate([jnp.ravel(positions), psi])
+
+    def configuration(
+        self, t, y: Float[Array, " state"]
+    ) -> tuple[Float[Array, "beads 3"], Float[Array, " bonds"]]:
+        """Positions and absolute twist angles theta = psi + Theta(t) at time `t`."""
+        r, psi = self.unpack(y)
+        return r, psi + self.drive.phase(t)
 
     # ---- mechanics ----------------------------------------------------------------
 
@@ -314,13 +324,13 @@ class Rod(eqx.Module):
         return spin.at[0].set(self.drive(t))
 
     def drift(self, t: Float[ArrayLike, ""], y: Float[Array, " state"]) -> Float[Array, " state"]:
-        """dy/dt without noise: r' = mu_eff F (eq. 5a), theta' = -b . n' + mu_r m (eq. 5b),
-        theta_1' such that the driven bond spins at omega(t)."""
-        r, theta = self.unpack(y)
+        """dy/dt without noise: r' = mu_eff F (eq. 5a), theta' = -b . n' + mu_r m (eq. 5b)
+        with the driven bond spinning at omega(t), written for psi = theta - Theta(t)."""
+        r, theta = self.configuration(t, y)
         force, torque = self.total_force(r, theta)
         v = self.velocities(r, force)
         theta_dot = self.spin_rates(t, torque) + self.twist_rates(r, v)
-        return self.pack(v, theta_dot)
+        return self.pack(v, theta_dot - self.drive(t))
 
     def twist_rates(
         self, positions: Float[Array, "beads 3"], velocities: Float[Array, "beads 3"]
@@ -337,7 +347,7 @@ class Rod(eqx.Module):
     def base_torque(self, t, y: Float[Array, " state"]) -> Float[Array, ""]:
         """Torque M the motor exerts on the driven bond about its tangent (k_BT):
         the constraint torque that makes it spin at omega(t), omega/mu_r - m_1."""
-        r, theta = self.unpack(y)
+        r, theta = self.configuration(t, y)
         _, torque = self.forces(r, theta)
         return self.drive(t) / self.rotational_mobility - torque[0]
 

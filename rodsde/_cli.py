@@ -1,0 +1,229 @@
+"""The `rodsde` command line."""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+
+DEFAULT_KICK = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
+
+
+def _positive_int(text, minimum=1):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+    return value
+
+
+def _bonds(text):
+    return _positive_int(text, minimum=2)
+
+
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _positive(text):
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _add_shared(p):
+    p.add_argument("--bonds", type=_bonds, default=30, metavar="N",
+                   help="number of bonds N (N+1 beads, L = N a), >= 2 (default 30)")
+    p.add_argument("--persistence", type=_positive, default=1e3, metavar="LP_OVER_L",
+                   help="stiffness L_p/L = A/(a N k_BT), > 0 (default 1000)")
+    p.add_argument("--twist-ratio", type=_positive, default=2.0, metavar="C_OVER_A",
+                   help="twist-bend rigidity ratio C/A, > 0 (default 2)")
+    p.add_argument("--free-draining", action="store_true",
+                   help="no hydrodynamic interactions (default: Rotne-Prager)")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="rodsde",
+        description="Elastohydrodynamics of a rotating elastic filament (reduced units: "
+        "length a, energy k_BT, time tau0 = a^2/(mu0 k_BT)).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser(
+        "run",
+        help="run one simulation",
+        description="Run one simulation of a filament clamped at x = 0 along +x and spun "
+        "at its base; writes DIR/results.nc, DIR/summary.json and DIR/figure.png. "
+        "Defaults: the paper's Fig. 1(a) case, N = 30, L_p/L = 1000, omega/omega_c = 1.2, "
+        f"zero temperature, from a straight rod with a small kick (a circular arc of "
+        f"bending angle {DEFAULT_KICK} rad, R/L ~ 1 %%).",
+    )
+    _add_shared(run)
+    run.add_argument("--omega-ratio", type=_finite, default=1.2, metavar="W",
+                     help="drive frequency omega/omega_c, omega_c = 8.9 mu_r A/L^2 "
+                     "(eq. 6; 26.7 (L_p/L)/N in reduced units) (default 1.2)")
+    run.add_argument("--thermal", action="store_true",
+                     help="thermal noise on (k_BT = 1); default zero temperature")
+    run.add_argument("--seed", type=_positive_int, default=0, metavar="S",
+                     help="random seed of the thermal noise (default 0)")
+    run.add_argument("--t-end", type=_positive, default=10.0, metavar="T",
+                     help="duration in tau0 (default 10; the default case overwhirls by "
+                     "t ~ 7)")
+    run.add_argument("--out", default="rodsde-run", metavar="DIR",
+                     help="output directory (default ./rodsde-run)")
+    run.add_argument("--shape", choices=("straight", "arc", "twirling"), default="arc",
+                     help="initial shape: straight (no kick), arc of angle --alpha, or "
+                     "the stationary twirling state (straight with its twist profile); "
+                     "arc and straight start untwisted (default arc)")
+    run.add_argument("--alpha", type=_finite, default=DEFAULT_KICK, metavar="RAD",
+                     help=f"bending angle of the initial arc, rad, |alpha| <= pi "
+                     f"(default {DEFAULT_KICK})")
+    run.add_argument("--base", choices=("clamped", "axial", "free"), default="clamped",
+                     help="base held fixed, free to slide along x, or free (default clamped)")
+    run.add_argument("--external-force", type=_finite, default=0.0, metavar="F",
+                     help="force on the base bead along x, k_BT/a (default 0)")
+    run.add_argument("--chunks", type=_positive_int, default=10,
+                     help="chunks appended to the results file (default 10)")
+    run.add_argument("--saves-per-chunk", type=_positive_int, default=20,
+                     help="frames saved per chunk (default 20)")
+    run.add_argument("--dt", type=_positive, default=None, metavar="DT",
+                     help="thermal time step, tau0 (default half the stability limit)")
+    run.add_argument("--rtol", type=_positive, default=1e-6,
+                     help="zero-temperature relative tolerance (default 1e-6)")
+    run.add_argument("--resume", action="store_true",
+                     help="continue DIR/results.nc from its last completed chunk")
+    run.add_argument("--bead-diameter", type=_positive, default=20e-9, metavar="M",
+                     help="a in metres, for the SI copy of the parameters (default 20e-9)")
+    run.add_argument("--viscosity", type=_positive, default=1e-3, metavar="PA_S",
+                     help="eta in Pa s, for the SI copy (default 1e-3, water)")
+    run.add_argument("--thermal-energy", type=_positive, default=4.11e-21, metavar="J",
+                     help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser
+
+
+def _run(args) -> int:
+    import rodsde as rs
+
+    params = rs.ReducedParameters.from_omega_ratio(
+        args.bonds, args.persistence, args.omega_ratio, twist_ratio=args.twist_ratio
+    )
+    physical = params.to_physical(args.bead_diameter, args.viscosity, args.thermal_energy)
+    rod = rs.Rod.from_reduced(
+        params,
+        hydrodynamics=not args.free_draining,
+        thermal=args.thermal,
+        base=args.base,
+        external_force=args.external_force,
+    )
+    if args.shape == "straight":
+        y0 = rs.straight(rod)
+    elif args.shape == "arc":
+        y0 = rs.arc(rod, args.alpha)
+    else:
+        y0 = rs.twirling_state(rod)
+    config = rs.RunConfig(
+        t_end=args.t_end,
+        chunks=args.chunks,
+        saves_per_chunk=args.saves_per_chunk,
+        dt=args.dt,
+        seed=args.seed,
+        rtol=args.rtol,
+        atol=args.rtol,
+    )
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "results.nc")
+    attrs = dict(
+        reduced=params.as_dict(),
+        physical=physical.as_dict(),
+        initial_shape=args.shape,
+        alpha=args.alpha if args.shape == "arc" else 0.0,
+        external_force=args.external_force,
+        rodsde_version=rs.__version__,
+    )
+    omega_c = params.omega_c
+
+    def progress(rep):
+        if not args.quiet:
+            print(
+                f"chunk {rep.chunk + 1}/{rep.chunks}  t = {rep.t:.4g} tau0 "
+                f"(t omega_c = {rep.t * omega_c:.4g})  R/L = {rep.end_radius / args.bonds:.3e}"
+                f"  chi = {rep.chi:.4g}  M = {rep.base_torque:.4g}  "
+                f"[{rep.steps} steps, {rep.wall:.1f} s]",
+                flush=True,
+            )
+
+    if not args.quiet:
+        print(
+            f"rodsde run: N = {args.bonds}, L_p/L = {args.persistence:g}, "
+            f"omega/omega_c = {args.omega_ratio:g} (omega = {params.omega:.4g}), "
+            f"{'thermal' if args.thermal else 'zero temperature'}, t_end = {args.t_end:g} tau0",
+            flush=True,
+        )
+    wall = time.perf_counter()
+    ds = rs.simulate(rod, y0, config, path, attrs=attrs, resume=args.resume, progress=progress)
+    wall = time.perf_counter() - wall
+    tail = max(1, len(ds["time"]) // 10)
+    final = {
+        name: float(ds[name].values[-1])
+        for name in ("end_radius", "base_torque", "base_velocity", "extension",
+                     "energy_stretch", "energy_bend", "energy_twist")
+    }
+    final["chi"] = float(np.mean(ds["chi"].values[-tail:]))
+    final["end_radius_over_length"] = final["end_radius"] / args.bonds
+    label = rs.classify(final["extension"], final["end_radius_over_length"])
+    summary = dict(
+        state=label,
+        t_end=float(ds["time"].values[-1]),
+        final=final,
+        omega=params.omega,
+        omega_c=omega_c,
+        omega_ratio=args.omega_ratio,
+        wall_time_s=wall,
+        results=path,
+        parameters=attrs,
+    )
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    rs.plot_run(ds, os.path.join(args.out, "figure.png"), omega_c=omega_c)
+    if not args.quiet:
+        print(f"state: {label}; wrote {path}, summary.json and figure.png in {wall:.0f} s")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "critical":
+            from ._critical_cli import critical
+
+            return critical(args)
+    except (ValueError, RuntimeError, OSError) as err:
+        print(f"rodsde {args.command}: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

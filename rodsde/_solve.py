@@ -1,0 +1,194 @@
+"""Thin wrappers over `diffrax.diffeqsolve` for zero-temperature and thermal runs.
+
+Times in tau0 = a^2 / (mu0 k_BT). Every solve takes the rod as a dynamic argument, so a
+sweep over omega, L_p/L or the external force reuses one compilation.
+"""
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+from jaxtyping import Array, Float, PRNGKeyArray
+
+from ._brownian import StepBrownianPath
+from ._rod import Rod
+from ._solvers import GeometricEulerMaruyama
+
+
+__all__ = [
+    "Solution",
+    "solve_deterministic",
+    "solve_thermal",
+    "max_stable_step",
+    "stiffness",
+]
+
+
+class Solution(eqx.Module):
+    """A solved stretch of trajectory.
+
+    - `ts`: save times (tau0), shape `(times,)`.
+    - `ys`: states at `ts`, shape `(times, state)`.
+    - `result`: a `diffrax.RESULTS` code (success, max_steps reached, ...).
+    - `num_steps`, `num_accepted_steps`, `num_rejected_steps`: solver statistics.
+    - `dt_last`: the last step size taken (tau0), to restart the next chunk with.
+    """
+
+    ts: Float[Array, " times"]
+    ys: Float[Array, "times state"]
+    result: dfx.RESULTS
+    num_steps: Array
+    num_accepted_steps: Array
+    num_rejected_steps: Array
+    dt_last: Float[Array, ""]
+
+
+def _drift(t, y, rod):
+    return rod.drift(t, y)
+
+
+def _solution(sol, dt_last):
+    stats = sol.stats
+    return Solution(
+        ts=sol.ts,
+        ys=sol.ys,
+        result=sol.result,
+        num_steps=stats["num_steps"],
+        num_accepted_steps=stats["num_accepted_steps"],
+        num_rejected_steps=stats["num_rejected_steps"],
+        dt_last=dt_last,
+    )
+
+
+def default_ode_solver() -> dfx.AbstractSolver:
+    """Kvaerno5 (L-stable ESDIRK, order 5) with a Newton root finder.
+
+    Newton rather than diffrax's default chord iteration: in the bent states the chord
+    iteration rejects about half the steps. Its tolerances are loose relative to the
+    step tolerances (1e-2 of the error scale), because the drift's own round-off in bent
+    states is ~1e-8 relative; tighter ones make the step collapse.
+    """
+    return dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))
+
+
+@eqx.filter_jit
+def solve_deterministic(
+    rod: Rod,
+    y0: Float[Array, " state"],
+    ts: Float[Array, " times"],
+    *,
+    rtol: float = 1e-6,
+    atol: float = 1e-6,
+    dt0: Float[Array, ""] | None = None,
+    max_steps: int = 200_000,
+    solver: dfx.AbstractSolver | None = None,
+) -> Solution:
+    """Integrate the zero-temperature dynamics from `ts[0]` to `ts[-1]`, saving at `ts`.
+
+    Uses an adaptive implicit solver (`default_ode_solver`) with a PID controller; the
+    stiff stretch/twist/bend modes (rates up to ~1e6 for L_p/L = 1e3) cost nothing once
+    they have relaxed, so the step follows the slow whirling dynamics.
+
+    **Arguments:**
+
+    - `rod`: the model (its `temperature` is ignored).
+    - `y0`: initial state at `ts[0]`.
+    - `ts`: save times (tau0), increasing, at least two.
+    - `rtol`, `atol`: step tolerances (relative; absolute in a and rad).
+    - `dt0`: first step (tau0); chosen automatically if `None`.
+    - `max_steps`: limit on steps; reaching it sets `result` rather than raising.
+    """
+    solver = default_ode_solver() if solver is None else solver
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(_drift),
+        solver,
+        t0=ts[0],
+        t1=ts[-1],
+        dt0=dt0,
+        y0=y0,
+        args=rod,
+        saveat=dfx.SaveAt(ts=ts),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4),
+        max_steps=max_steps,
+        throw=False,
+    )
+    # diffrax does not report the final step size; estimate it from the step count.
+    span = ts[-1] - ts[0]
+    dt_last = span / jnp.maximum(sol.stats["num_accepted_steps"], 1)
+    return _solution(sol, dt_last)
+
+
+@eqx.filter_jit
+def solve_thermal(
+    rod: Rod,
+    y0: Float[Array, " state"],
+    t0: Float[Array, ""],
+    n_steps: int,
+    dt: Float[Array, ""],
+    key: PRNGKeyArray,
+    *,
+    save_every: int = 1,
+    solver: dfx.AbstractSolver | None = None,
+) -> Solution:
+    """`n_steps` fixed steps of size `dt` from `t0`, saving every `save_every` steps.
+
+    The noise of step k (counted from t = 0) depends only on `key` and k
+    (`StepBrownianPath`), so consecutive calls continue the same realisation.
+    `n_steps` and `save_every` are static; `n_steps` must be a multiple of `save_every`.
+    """
+    if n_steps % save_every != 0:
+        raise ValueError(
+            f"n_steps ({n_steps}) must be a multiple of save_every ({save_every})."
+        )
+    solver = GeometricEulerMaruyama() if solver is None else solver
+    bm = StepBrownianPath((rod.noise_size,), key, dt)
+    terms = dfx.MultiTerm(
+        dfx.ODETerm(_drift), dfx.ControlTerm(lambda t, y, r: r.diffusion(t, y), bm)
+    )
+    t1 = t0 + n_steps * dt
+    sol = dfx.diffeqsolve(
+        terms,
+        solver,
+        t0=t0,
+        t1=t1,
+        dt0=dt,
+        y0=y0,
+        args=rod,
+        saveat=dfx.SaveAt(steps=save_every),
+        stepsize_controller=dfx.ConstantStepSize(),
+        adjoint=dfx.DirectAdjoint(),
+        max_steps=n_steps,
+        throw=False,
+    )
+    n_save = n_steps // save_every
+    return _solution(
+        eqx.tree_at(lambda s: (s.ts, s.ys), sol, (sol.ts[:n_save], sol.ys[:n_save])),
+        jnp.asarray(dt, dtype=float),
+    )
+
+
+@eqx.filter_jit
+def stiffness(rod: Rod, y: Float[Array, " state"], iterations: int = 200) -> Float[Array, ""]:
+    """Spectral radius of the drift Jacobian at `y` (1/tau0), by power iteration.
+
+    This is the rate of the fastest (stretch/twist/bend) mode that an explicit scheme
+    must resolve."""
+    _, jvp = jax.linearize(lambda z: rod.drift(0.0, z), y)
+    v = jax.random.normal(jax.random.PRNGKey(0), y.shape)
+
+    def body(_, carry):
+        v, _ = carry
+        w = jvp(v)
+        norm = jnp.linalg.norm(w)
+        return w / norm, norm
+
+    _, rate = jax.lax.fori_loop(0, iterations, body, (v / jnp.linalg.norm(v), 0.0))
+    return rate
+
+
+def max_stable_step(rod: Rod, y: Float[Array, " state"]) -> float:
+    """Largest step (tau0) that explicit Euler-Maruyama can take stably at `y`:
+    2 / (spectral radius of the drift Jacobian), since the stiff modes are real and
+    decaying and Euler is stable for |1 + lambda dt| <= 1."""
+    return float(2.0 / stiffness(rod, y))

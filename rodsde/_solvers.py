@@ -1,0 +1,75 @@
+"""Fixed-step thermal solvers for the rod, written as Diffrax solvers.
+
+They take `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, brownian))` and
+`args = rod` (a `Rod`): the Brownian increment comes from the control term, the rest from
+the rod, because the twist update is geometric rather than a plain vector-field product.
+"""
+
+from collections.abc import Callable
+from typing import ClassVar
+
+import diffrax as dfx
+from diffrax._local_interpolation import LocalLinearInterpolation
+
+from ._rod import Rod
+
+
+__all__ = ["GeometricEulerMaruyama"]
+
+
+def _geometric_increment(rod: Rod, t0, t1, y0, dw):
+    """One step: positions by Euler-Maruyama (Ito), twists by carrying the material
+    frames along the displacement (no spurious drift), then torque, drive and noise."""
+    dt = t1 - t0
+    r, theta = rod.configuration(t0, y0)
+    force, torque = rod.total_force(r, theta)
+    n3 = 3 * rod.n_beads
+    noise = rod.noise_to_state(y0, dw)
+    drift = rod.velocities(r, force).reshape(-1) + rod.ito_drift(y0)[:n3]
+    dr = (drift * dt + noise[:n3]).reshape(-1, 3)
+    r1 = r + dr
+    spin = rod.rotational_mobility * torque * dt + noise[n3:]
+    dphase = rod.drive.phase(t1) - rod.drive.phase(t0)
+    # The driven bond turns by exactly the drive angle; psi = theta - Theta(t).
+    spin = spin.at[0].set(dphase)
+    dpsi = spin + rod.kinematic_twist(r, r1) - dphase
+    _, psi = rod.unpack(y0)
+    return rod.pack(r1, psi + dpsi)
+
+
+class GeometricEulerMaruyama(dfx.AbstractItoSolver):
+    """Euler-Maruyama for the rod, with a geometric twist update.
+
+    Positions: r1 = r0 + mu_eff F dt + k_BT div(mu_eff) dt + sqrt(2 k_BT) L dW (Ito, so
+    the Ito drift makes the held base sample the Boltzmann distribution). Twists: each
+    material frame is parallel-transported from its old to its new tangent, then spun by
+    mu_r m dt + sqrt(2 k_BT mu_r) dW. The transport is the exact solution of
+    theta' = -b . n' along the straight path from r0 to r1, so the twist sees no
+    spurious Ito drift (a naive Euler step of -b . n' dt would). Strong order 1/2, weak
+    order 1. Explicit: stable only below the step set by the stiffest mode
+    (see `rodsde.max_stable_step`).
+    """
+
+    term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
+    interpolation_cls: ClassVar[Callable[..., LocalLinearInterpolation]] = (
+        LocalLinearInterpolation
+    )
+
+    def order(self, terms):
+        return 1
+
+    def strong_order(self, terms):
+        return 0.5
+
+    def init(self, terms, t0, t1, y0, args):
+        return None
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        del solver_state, made_jump
+        rod = args
+        dw = terms.terms[1].contr(t0, t1)
+        y1 = _geometric_increment(rod, t0, t1, y0, dw)
+        return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)

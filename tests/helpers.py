@@ -1,0 +1,60 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import rodsde as rs
+
+
+def random_rod(n_bonds=6, base="clamped", frame=None, mobility=None, **kwargs):
+    kwargs.setdefault("bend_modulus", 40.0)
+    kwargs.setdefault("twist_modulus", 70.0)
+    kwargs.setdefault("drive", 2.0)
+    return rs.Rod(
+        n_bonds=n_bonds, base=base, frame=frame, mobility=mobility, **kwargs
+    )
+
+
+def random_configuration(rod, key, alpha=1.2, noise=0.08):
+    """A generic bent, stretched and twisted configuration (base on the x axis)."""
+    k1, k2 = jax.random.split(key)
+    r, _ = rod.unpack(rs.arc(rod, alpha, azimuth=0.4))
+    r = r + noise * jax.random.normal(k1, r.shape)
+    r = r.at[0].set(jnp.zeros(3)).at[1].set(jnp.array([1.0, 0.0, 0.0]))
+    theta = 0.4 * jax.random.normal(k2, (rod.n_bonds,))
+    return r, theta
+
+
+def rotation(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return jnp.asarray(np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k)
+
+
+def reexpress(rod_from, rod_to, r, theta, r_new=None):
+    """Angles in `rod_to`'s reference frame for the material frames that `theta`
+    describes in `rod_from`'s frame (optionally after moving the beads to `r_new`
+    rigidly, i.e. with frames carried by the same rotation, see `rotate`)."""
+    t = rs.tangents(r)
+    d1, _ = rs.material_frames(t, rod_from.normals(r), theta)
+    n_to = rod_to.normals(r)
+    b_to = jnp.cross(t, n_to)
+    new = jnp.arctan2(jnp.sum(d1 * b_to, -1), jnp.sum(d1 * n_to, -1))
+    return same_branch(theta, new)
+
+
+def same_branch(theta, new):
+    """`new` shifted by multiples of 2 pi to follow `theta` smoothly along the chain."""
+    shift = np.unwrap(np.angle(np.exp(1j * np.asarray(new - theta))))
+    return theta + jnp.asarray(shift)
+
+
+def rotate(rod, r, theta, q):
+    """Rigidly rotate positions and material frames by `q`; return (r', theta')."""
+    t = rs.tangents(r)
+    d1, _ = rs.material_frames(t, rod.normals(r), theta)
+    r2 = r @ q.T
+    d1r = d1 @ q.T
+    t2 = rs.tangents(r2)
+    n2 = rod.normals(r2)
+    b2 = jnp.cross(t2, n2)
+    theta2 = jnp.arctan2(jnp.sum(d1r * b2, -1), jnp.sum(d1r * n2, -1))
+    return r2, same_branch(theta, theta2)

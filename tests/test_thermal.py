@@ -1,0 +1,142 @@
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import rodsde as rs
+
+
+def _undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
+    return rs.Rod(
+        n_bonds=n_bonds,
+        bend_modulus=bend,
+        twist_modulus=twist,
+        temperature=1.0,
+        mobility=rs.RotnePrager() if hydro else rs.FreeDraining(),
+    )
+
+
+def _ensemble(rod, y0, n_steps, dt, keys, save_every):
+    run = eqx.filter_vmap(
+        lambda k: rs.solve_thermal(rod, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k,
+                                   save_every=save_every).ys
+    )
+    return run(keys)
+
+
+def test_equilibrium_bend_and_twist_statistics(getkey):
+    # Undriven clamped chain at k_BT = 1: each interior bead's turning angle phi has
+    # p(u) ~ exp(-A u) on u = 1 - cos(phi) in [0, 2], and each twist Omega_3 is Gaussian
+    # with mean 0 and variance 1/C. Errors from 32 independent trajectories (each one's
+    # time average is one sample), tolerance 4 standard errors plus the O(dt) bias of
+    # Euler-Maruyama on the fastest twist mode (lambda dt / 2 < 2 %).
+    bend, twist = 3.0, 3.0
+    rod = _undriven_chain(bend, twist)
+    y0 = rs.straight(rod)
+    dt, n_steps = 1e-3, 20000
+    assert dt < 0.5 * rs.max_stable_step(rod, y0)
+    keys = jax.random.split(getkey(), 32)
+    ys = _ensemble(rod, y0, n_steps, dt, keys, save_every=10)
+    ys = ys[:, ys.shape[1] // 10 :]  # drop the first 10 % (equilibration)
+    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
+    psi = ys[..., 3 * rod.n_beads :]
+    t = jax.vmap(jax.vmap(rs.tangents))(r)
+    u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
+    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+
+    def check(samples, expected, bias):
+        per_run = jnp.mean(samples, axis=(1, 2))
+        mean = float(jnp.mean(per_run))
+        err = float(jnp.std(per_run) / np.sqrt(len(per_run)))
+        assert abs(mean - expected) < 4 * err + bias * abs(expected), (mean, expected, err)
+
+    u_exact = 1 / bend - 2 * np.exp(-2 * bend) / (1 - np.exp(-2 * bend))
+    check(u, u_exact, 0.02)
+    check(omega3, 0.0, 0.0)  # no spurious twist drift
+    check(omega3**2, 1 / twist, 0.02)
+
+
+def test_short_time_diffusion_matches_mobility(getkey):
+    # <dr dr^T> over one step = 2 k_BT mu_eff dt (plus O(dt^2) drift).
+    rod = _undriven_chain(n_bonds=5)
+    y0 = rs.arc(rod, 0.5)
+    dt = 1e-6
+    keys = jax.random.split(getkey(), 4000)
+    ys = _ensemble(rod, y0, 1, dt, keys, save_every=1)[:, 0]
+    dr = (ys - y0)[:, : 3 * rod.n_beads]
+    cov = dr.T @ dr / len(keys) / (2 * dt)
+    meff = rod.effective_mobility(rod.unpack(y0)[0])
+    # sampling error of a covariance entry ~ sqrt((mu_ii mu_jj + mu_ij^2) / samples)
+    tol = 5 * np.sqrt(2.0 / len(keys))
+    np.testing.assert_allclose(cov, meff, atol=tol)
+
+
+def test_thermal_run_through_z_axis_stays_finite(getkey):
+    # Bent by 90 deg in the x-z plane, the outer tangents point along +z, where the
+    # paper's lab frame is singular; the default transport frame is not.
+    rod = rs.Rod(n_bonds=6, bend_modulus=20.0, twist_modulus=40.0, temperature=1.0, drive=5.0)
+    y0 = rs.arc(rod, np.pi / 2, azimuth=np.pi / 2)
+    t = rs.tangents(rod.unpack(y0)[0])
+    assert float(jnp.min(jnp.linalg.norm(jnp.cross(t, jnp.array([0.0, 0, 1])), axis=-1))) < 1e-12
+    lab = eqx.tree_at(lambda m: m.frame, rod, rs.LabFrame())
+    assert not bool(jnp.all(jnp.isfinite(lab.normals(rod.unpack(y0)[0]))))
+    dt = 0.3 * rs.max_stable_step(rod, y0)
+    sol = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 3000, jnp.asarray(dt), getkey(), save_every=100)
+    assert bool(jnp.all(jnp.isfinite(sol.ys)))
+    lengths = jnp.linalg.norm(jnp.diff(rod.unpack(sol.ys[-1])[0], axis=0), axis=-1)
+    np.testing.assert_allclose(lengths, 1.0, atol=0.1)
+
+
+def test_brownian_path_keyed_on_step(getkey):
+    key = getkey()
+    dt = 1e-3
+    bm = rs.StepBrownianPath((5,), key, dt)
+    a = bm.evaluate(0.0, dt)
+    b = bm.evaluate(dt, 2 * dt)
+    assert not np.allclose(a, b)
+    np.testing.assert_array_equal(a, bm.evaluate(0.0, dt))
+    # far into a long run (1e8 steps) consecutive increments are still distinct
+    big = 1e8 * dt
+    c, d = bm.evaluate(big, big + dt), bm.evaluate(big + dt, big + 2 * dt)
+    assert not np.allclose(c, d)
+    draws = jnp.stack([bm.evaluate(k * dt, (k + 1) * dt) for k in range(2000)]) / np.sqrt(dt)
+    assert abs(float(jnp.mean(draws))) < 4 / np.sqrt(draws.size)
+    assert abs(float(jnp.var(draws)) - 1) < 4 * np.sqrt(2 / draws.size)
+
+
+def test_chunks_continue_the_same_realisation(getkey):
+    rod = _undriven_chain(n_bonds=4)
+    y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
+    whole = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 200, dt, key, save_every=100)
+    first = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 100, dt, key, save_every=100)
+    second = rs.solve_thermal(rod, first.ys[-1], jnp.asarray(0.1), 100, dt, key, save_every=100)
+    np.testing.assert_allclose(second.ys[-1], whole.ys[-1], rtol=1e-12, atol=1e-12)
+
+
+def test_ensembles_batch_over_keys_and_parameters(getkey):
+    rod = _undriven_chain(n_bonds=4)
+    y0, dt = rs.arc(rod, 0.3), jnp.asarray(1e-3)
+    keys = jax.random.split(getkey(), 3)
+    ys = _ensemble(rod, y0, 50, dt, keys, save_every=50)
+    assert not np.allclose(ys[0], ys[1])
+    single = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 50, dt, keys[1], save_every=50).ys
+    np.testing.assert_allclose(ys[1], single, rtol=1e-12, atol=1e-14)
+    # over parameters: a batch of rods with different drive frequencies
+    omegas = jnp.array([0.0, 3.0, 6.0])
+    rods = eqx.filter_vmap(lambda w: eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(w)))(omegas)
+    batch = eqx.filter_vmap(
+        lambda m: rs.solve_thermal(m, y0, jnp.asarray(0.0), 50, dt, keys[0], save_every=50).ys
+    )(rods)
+    ref = rs.solve_thermal(
+        eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(6.0)), y0, jnp.asarray(0.0), 50, dt,
+        keys[0], save_every=50,
+    ).ys
+    np.testing.assert_allclose(batch[2], ref, rtol=1e-12, atol=1e-14)
+
+
+def test_unstable_step_is_refused(tmp_path):
+    rod = _undriven_chain(n_bonds=4)
+    y0 = rs.straight(rod)
+    limit = rs.max_stable_step(rod, y0)
+    with pytest.raises(ValueError, match="largest stable step is"):
+        rs.simulate(rod, y0, rs.RunConfig(t_end=1.0, dt=3 * limit), tmp_path / "x.nc")
