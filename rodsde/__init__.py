@@ -6,9 +6,10 @@ import jax
 # Stiff filaments need double precision: relaxation rates span six decades.
 jax.config.update("jax_enable_x64", True)
 
+from ._brownian import StepBrownianPath as StepBrownianPath
 from ._energy import (
-    ElasticEnergy as ElasticEnergy,
     elastic_energy as elastic_energy,
+    ElasticEnergy as ElasticEnergy,
     Strains as Strains,
     strains as strains,
     twist_density as twist_density,
@@ -22,20 +23,13 @@ from ._frames import (
     tangents as tangents,
     TransportFrame as TransportFrame,
 )
+from ._io import open_results as open_results, ResultsFile as ResultsFile
 from ._mobility import (
     AbstractMobility as AbstractMobility,
     FreeDraining as FreeDraining,
     rotne_prager as rotne_prager,
     RotnePrager as RotnePrager,
 )
-from ._protocols import (
-    AbstractDrive as AbstractDrive,
-    ConstantDrive as ConstantDrive,
-    step_ramp as step_ramp,
-    StepDrive as StepDrive,
-)
-from ._brownian import StepBrownianPath as StepBrownianPath
-from ._io import open_results as open_results, ResultsFile as ResultsFile
 from ._observables import (
     azimuth_rate as azimuth_rate,
     base_velocity as base_velocity,
@@ -45,16 +39,18 @@ from ._observables import (
     observables as observables,
 )
 from ._plot import plot_run as plot_run
-from ._rod import Rod as Rod
-from ._run import ChunkReport as ChunkReport, RunConfig as RunConfig, simulate as simulate
-from ._solve import (
-    max_stable_step as max_stable_step,
-    solve_deterministic as solve_deterministic,
-    solve_thermal as solve_thermal,
-    Solution as Solution,
-    stiffness as stiffness,
+from ._protocols import (
+    AbstractDrive as AbstractDrive,
+    ConstantDrive as ConstantDrive,
+    step_ramp as step_ramp,
+    StepDrive as StepDrive,
 )
-from ._solvers import GeometricEulerMaruyama as GeometricEulerMaruyama
+from ._rod import Rod as Rod
+from ._run import (
+    ChunkReport as ChunkReport,
+    RunConfig as RunConfig,
+    simulate as simulate,
+)
 from ._shapes import (
     arc as arc,
     from_configuration as from_configuration,
@@ -62,6 +58,14 @@ from ._shapes import (
     twirling_profile as twirling_profile,
     twirling_state as twirling_state,
 )
+from ._solve import (
+    max_stable_step as max_stable_step,
+    Solution as Solution,
+    solve_deterministic as solve_deterministic,
+    solve_thermal as solve_thermal,
+    stiffness as stiffness,
+)
+from ._solvers import GeometricEulerMaruyama as GeometricEulerMaruyama
 from ._units import (
     critical_frequency_theory as critical_frequency_theory,
     PhysicalParameters as PhysicalParameters,

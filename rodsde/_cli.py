@@ -45,14 +45,32 @@ def _positive(text):
 
 
 def _add_shared(p):
-    p.add_argument("--bonds", type=_bonds, default=30, metavar="N",
-                   help="number of bonds N (N+1 beads, L = N a), >= 2 (default 30)")
-    p.add_argument("--persistence", type=_positive, default=1e3, metavar="LP_OVER_L",
-                   help="stiffness L_p/L = A/(a N k_BT), > 0 (default 1000)")
-    p.add_argument("--twist-ratio", type=_positive, default=2.0, metavar="C_OVER_A",
-                   help="twist-bend rigidity ratio C/A, > 0 (default 2)")
-    p.add_argument("--free-draining", action="store_true",
-                   help="no hydrodynamic interactions (default: Rotne-Prager)")
+    p.add_argument(
+        "--bonds",
+        type=_bonds,
+        default=30,
+        metavar="N",
+        help="number of bonds N (N+1 beads, L = N a), >= 2 (default 30)",
+    )
+    p.add_argument(
+        "--persistence",
+        type=_positive,
+        default=1e3,
+        metavar="LP_OVER_L",
+        help="stiffness L_p/L = A/(a N k_BT), > 0 (default 1000)",
+    )
+    p.add_argument(
+        "--twist-ratio",
+        type=_positive,
+        default=2.0,
+        metavar="C_OVER_A",
+        help="twist-bend rigidity ratio C/A, > 0 (default 2)",
+    )
+    p.add_argument(
+        "--free-draining",
+        action="store_true",
+        help="no hydrodynamic interactions (default: Rotne-Prager)",
+    )
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,45 +95,115 @@ def build_parser() -> argparse.ArgumentParser:
         f"bending angle {DEFAULT_KICK} rad, R/L ~ 1 %%).",
     )
     _add_shared(run)
-    run.add_argument("--omega-ratio", type=_finite, default=1.2, metavar="W",
-                     help="drive frequency omega/omega_c, omega_c = 8.9 mu_r A/L^2 "
-                     "(eq. 6; 26.7 (L_p/L)/N in reduced units) (default 1.2)")
-    run.add_argument("--thermal", action="store_true",
-                     help="thermal noise on (k_BT = 1); default zero temperature")
-    run.add_argument("--seed", type=_positive_int, default=0, metavar="S",
-                     help="random seed of the thermal noise (default 0)")
-    run.add_argument("--t-end", type=_positive, default=10.0, metavar="T",
-                     help="duration in tau0 (default 10; the default case overwhirls by "
-                     "t ~ 7)")
-    run.add_argument("--out", default="rodsde-run", metavar="DIR",
-                     help="output directory (default ./rodsde-run)")
-    run.add_argument("--shape", choices=("straight", "arc", "twirling"), default="arc",
-                     help="initial shape: straight (no kick), arc of angle --alpha, or "
-                     "the stationary twirling state (straight with its twist profile); "
-                     "arc and straight start untwisted (default arc)")
-    run.add_argument("--alpha", type=_finite, default=DEFAULT_KICK, metavar="RAD",
-                     help=f"bending angle of the initial arc, rad, |alpha| <= pi "
-                     f"(default {DEFAULT_KICK})")
-    run.add_argument("--base", choices=("clamped", "axial", "free"), default="clamped",
-                     help="base held fixed, free to slide along x, or free (default clamped)")
-    run.add_argument("--external-force", type=_finite, default=0.0, metavar="F",
-                     help="force on the base bead along x, k_BT/a (default 0)")
-    run.add_argument("--chunks", type=_positive_int, default=10,
-                     help="chunks appended to the results file (default 10)")
-    run.add_argument("--saves-per-chunk", type=_positive_int, default=20,
-                     help="frames saved per chunk (default 20)")
-    run.add_argument("--dt", type=_positive, default=None, metavar="DT",
-                     help="thermal time step, tau0 (default half the stability limit)")
-    run.add_argument("--rtol", type=_positive, default=1e-6,
-                     help="zero-temperature relative tolerance (default 1e-6)")
-    run.add_argument("--resume", action="store_true",
-                     help="continue DIR/results.nc from its last completed chunk")
-    run.add_argument("--bead-diameter", type=_positive, default=20e-9, metavar="M",
-                     help="a in metres, for the SI copy of the parameters (default 20e-9)")
-    run.add_argument("--viscosity", type=_positive, default=1e-3, metavar="PA_S",
-                     help="eta in Pa s, for the SI copy (default 1e-3, water)")
-    run.add_argument("--thermal-energy", type=_positive, default=4.11e-21, metavar="J",
-                     help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)")
+    run.add_argument(
+        "--omega-ratio",
+        type=_finite,
+        default=1.2,
+        metavar="W",
+        help="drive frequency omega/omega_c, omega_c = 8.9 mu_r A/L^2 "
+        "(eq. 6; 26.7 (L_p/L)/N in reduced units) (default 1.2)",
+    )
+    run.add_argument(
+        "--thermal",
+        action="store_true",
+        help="thermal noise on (k_BT = 1); default zero temperature",
+    )
+    run.add_argument(
+        "--seed",
+        type=_positive_int,
+        default=0,
+        metavar="S",
+        help="random seed of the thermal noise (default 0)",
+    )
+    run.add_argument(
+        "--t-end",
+        type=_positive,
+        default=10.0,
+        metavar="T",
+        help="duration in tau0 (default 10; the default case overwhirls by t ~ 7)",
+    )
+    run.add_argument(
+        "--out", default="rodsde-run", metavar="DIR", help="output directory (default ./rodsde-run)"
+    )
+    run.add_argument(
+        "--shape",
+        choices=("straight", "arc", "twirling"),
+        default="arc",
+        help="initial shape: straight (no kick), arc of angle --alpha, or "
+        "the stationary twirling state (straight with its twist profile); "
+        "arc and straight start untwisted (default arc)",
+    )
+    run.add_argument(
+        "--alpha",
+        type=_finite,
+        default=DEFAULT_KICK,
+        metavar="RAD",
+        help=f"bending angle of the initial arc, rad, |alpha| <= pi (default {DEFAULT_KICK})",
+    )
+    run.add_argument(
+        "--base",
+        choices=("clamped", "axial", "free"),
+        default="clamped",
+        help="base held fixed, free to slide along x, or free (default clamped)",
+    )
+    run.add_argument(
+        "--external-force",
+        type=_finite,
+        default=0.0,
+        metavar="F",
+        help="force on the base bead along x, k_BT/a (default 0)",
+    )
+    run.add_argument(
+        "--chunks",
+        type=_positive_int,
+        default=10,
+        help="chunks appended to the results file (default 10)",
+    )
+    run.add_argument(
+        "--saves-per-chunk",
+        type=_positive_int,
+        default=20,
+        help="frames saved per chunk (default 20)",
+    )
+    run.add_argument(
+        "--dt",
+        type=_positive,
+        default=None,
+        metavar="DT",
+        help="thermal time step, tau0 (default half the stability limit)",
+    )
+    run.add_argument(
+        "--rtol",
+        type=_positive,
+        default=1e-6,
+        help="zero-temperature relative tolerance (default 1e-6)",
+    )
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue DIR/results.nc from its last completed chunk",
+    )
+    run.add_argument(
+        "--bead-diameter",
+        type=_positive,
+        default=20e-9,
+        metavar="M",
+        help="a in metres, for the SI copy of the parameters (default 20e-9)",
+    )
+    run.add_argument(
+        "--viscosity",
+        type=_positive,
+        default=1e-3,
+        metavar="PA_S",
+        help="eta in Pa s, for the SI copy (default 1e-3, water)",
+    )
+    run.add_argument(
+        "--thermal-energy",
+        type=_positive,
+        default=4.11e-21,
+        metavar="J",
+        help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
@@ -184,8 +272,15 @@ def _run(args) -> int:
     tail = max(1, len(ds["time"]) // 10)
     final = {
         name: float(ds[name].values[-1])
-        for name in ("end_radius", "base_torque", "base_velocity", "extension",
-                     "energy_stretch", "energy_bend", "energy_twist")
+        for name in (
+            "end_radius",
+            "base_torque",
+            "base_velocity",
+            "extension",
+            "energy_stretch",
+            "energy_bend",
+            "energy_twist",
+        )
     }
     final["chi"] = float(np.mean(ds["chi"].values[-tail:]))
     final["end_radius_over_length"] = final["end_radius"] / args.bonds

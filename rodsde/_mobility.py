@@ -53,9 +53,7 @@ class AbstractMobility(eqx.Module):
     """Maps positions to the 3(N+1) x 3(N+1) translational mobility (units mu0)."""
 
     @abc.abstractmethod
-    def __call__(
-        self, positions: Float[Array, "beads 3"]
-    ) -> Float[Array, "3*beads 3*beads"]:
+    def __call__(self, positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
         """The mobility matrix, symmetric positive definite."""
 
     def apply(
@@ -92,7 +90,10 @@ class RotnePrager(AbstractMobility):
         for b in beads:
             iso, aniso, rhat = _rpy_scalars(positions - positions[b])
             eye3 = jnp.eye(3, dtype=positions.dtype)
-            blk = iso[:, None, None] * eye3 + aniso[:, None, None] * rhat[:, :, None] * rhat[:, None, :]
+            blk = (
+                iso[:, None, None] * eye3
+                + aniso[:, None, None] * rhat[:, :, None] * rhat[:, None, :]
+            )
             out.append(blk.reshape(3 * n, 3))
         return jnp.concatenate(out, axis=1)
 

@@ -44,9 +44,7 @@ def plot_run(ds: xr.Dataset, path=None, n_snapshots: int = 8, omega_c: float | N
     ax_c.set(ylabel=r"$\chi$  (rad / $\tau_0$)", title="(c) crankshaft frequency")
     ax_m = fig.add_subplot(grid[2, 1], sharex=ax_r)
     ax_m.plot(t, ds["base_torque"].values)
-    ax_m.set(
-        xlabel=r"t / $\tau_0$", ylabel=r"M  ($k_BT$)", title="(d) torque at the driven end"
-    )
+    ax_m.set(xlabel=r"t / $\tau_0$", ylabel=r"M  ($k_BT$)", title="(d) torque at the driven end")
     if omega_c is not None:
         top = ax_r.secondary_xaxis("top", functions=(lambda x: x * omega_c, lambda x: x / omega_c))
         top.set_xlabel(r"t $\omega_c$")

@@ -71,9 +71,7 @@ class StepDrive(AbstractDrive):
         return jnp.arange(self.omegas.shape[0]) * self.hold
 
 
-def step_ramp(
-    start: float, stop: float, step: float, hold: float, down: bool = False
-) -> StepDrive:
+def step_ramp(start: float, stop: float, step: float, hold: float, down: bool = False) -> StepDrive:
     """Levels start, start + step, ..., stop (inclusive); with `down=True` the ramp goes
     back down to `start` afterwards (a hysteresis loop)."""
     if step <= 0:

@@ -19,8 +19,8 @@ from jaxtyping import Array, ArrayLike, Float
 from ._energy import (
     bend_energy,
     bend_strains,
-    ElasticEnergy,
     elastic_energy,
+    ElasticEnergy,
     Strains,
     strains,
     stretch_energy,
@@ -374,9 +374,7 @@ class Rod(eqx.Module):
         g = g.at[:n3, :n3].set(jnp.sqrt(2 * self.temperature) * self.noise_factor(r))
         rows = n3 + np.arange(1, self.n_bonds)
         cols = n3 + np.arange(self.n_bonds - 1)
-        return g.at[rows, cols].set(
-            jnp.sqrt(2 * self.temperature * self.rotational_mobility)
-        )
+        return g.at[rows, cols].set(jnp.sqrt(2 * self.temperature * self.rotational_mobility))
 
     def ito_drift(self, y: Float[Array, " state"]) -> Float[Array, " state"]:
         """k_BT div(mu_eff) on the free positions (a / tau0), zero elsewhere: the Ito
@@ -431,7 +429,9 @@ class Rod(eqx.Module):
         r, _ = self.unpack(y)
         n3 = 3 * self.n_beads
         dr = jnp.sqrt(2 * self.temperature) * (self.noise_factor(r) @ dw[:n3])
-        dth = jnp.zeros(self.n_bonds, y.dtype).at[1:].set(
-            jnp.sqrt(2 * self.temperature * self.rotational_mobility) * dw[n3:]
+        dth = (
+            jnp.zeros(self.n_bonds, y.dtype)
+            .at[1:]
+            .set(jnp.sqrt(2 * self.temperature * self.rotational_mobility) * dw[n3:])
         )
         return jnp.concatenate([dr, dth])

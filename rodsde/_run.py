@@ -162,13 +162,22 @@ def simulate(
         t0 = chunk * chunk_time
         if thermal:
             sol = solve_thermal(
-                rod, y, jnp.asarray(t0), steps_per_chunk, jnp.asarray(dt), key,
+                rod,
+                y,
+                jnp.asarray(t0),
+                steps_per_chunk,
+                jnp.asarray(dt),
+                key,
                 save_every=save_every,
             )
         else:
             ts = jnp.linspace(t0, t0 + chunk_time, config.saves_per_chunk + 1)
             sol = solve_deterministic(
-                rod, y, ts, rtol=config.rtol, atol=config.atol,
+                rod,
+                y,
+                ts,
+                rtol=config.rtol,
+                atol=config.atol,
                 # Always an array, so that every chunk reuses one compilation.
                 dt0=jnp.asarray(1e-4 * chunk_time if dt_last is None else dt_last),
             )

@@ -70,9 +70,7 @@ def from_configuration(
     """State vector from user positions (N+1, 3) and twist angles (N,) (default zero)."""
     positions = np.asarray(positions, dtype=float)
     if positions.shape != (rod.n_beads, 3):
-        raise ValueError(
-            f"positions must have shape ({rod.n_beads}, 3), got {positions.shape}."
-        )
+        raise ValueError(f"positions must have shape ({rod.n_beads}, 3), got {positions.shape}.")
     theta = np.zeros(rod.n_bonds) if theta is None else np.asarray(theta, dtype=float)
     if theta.shape != (rod.n_bonds,):
         raise ValueError(f"theta must have shape ({rod.n_bonds},), got {theta.shape}.")

@@ -138,9 +138,7 @@ def solve_thermal(
     `n_steps` and `save_every` are static; `n_steps` must be a multiple of `save_every`.
     """
     if n_steps % save_every != 0:
-        raise ValueError(
-            f"n_steps ({n_steps}) must be a multiple of save_every ({save_every})."
-        )
+        raise ValueError(f"n_steps ({n_steps}) must be a multiple of save_every ({save_every}).")
     solver = GeometricEulerMaruyama() if solver is None else solver
     bm = StepBrownianPath((rod.noise_size,), key, dt)
     terms = dfx.MultiTerm(

@@ -1,6 +1,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 import rodsde as rs
 
 
@@ -8,9 +9,7 @@ def random_rod(n_bonds=6, base="clamped", frame=None, mobility=None, **kwargs):
     kwargs.setdefault("bend_modulus", 40.0)
     kwargs.setdefault("twist_modulus", 70.0)
     kwargs.setdefault("drive", 2.0)
-    return rs.Rod(
-        n_bonds=n_bonds, base=base, frame=frame, mobility=mobility, **kwargs
-    )
+    return rs.Rod(n_bonds=n_bonds, base=base, frame=frame, mobility=mobility, **kwargs)
 
 
 def random_configuration(rod, key, alpha=1.2, noise=0.08):

@@ -2,6 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 import rodsde as rs
 
 
@@ -10,7 +11,9 @@ def test_step_drive_phase_is_integral_of_omega():
     np.testing.assert_allclose(drive.omegas, [1, 1.5, 2, 2.5, 3, 2.5, 2, 1.5, 1])
     ts = jnp.linspace(0, 20, 200001)
     omegas = jax.vmap(drive)(ts)
-    integral = jnp.concatenate([jnp.zeros(1), jnp.cumsum(0.5 * (omegas[1:] + omegas[:-1]) * (ts[1] - ts[0]))])
+    integral = jnp.concatenate(
+        [jnp.zeros(1), jnp.cumsum(0.5 * (omegas[1:] + omegas[:-1]) * (ts[1] - ts[0]))]
+    )
     np.testing.assert_allclose(jax.vmap(drive.phase)(ts), integral, atol=2e-3)
     assert float(drive(100.0)) == 1.0  # holds the last level
 

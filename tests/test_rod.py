@@ -2,6 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 import rodsde as rs
 
 from .helpers import random_configuration, random_rod

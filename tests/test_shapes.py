@@ -1,6 +1,7 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 import rodsde as rs
 
 from .helpers import random_rod

@@ -3,6 +3,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 import rodsde as rs
 
 
@@ -18,8 +19,11 @@ def _undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
 
 def _ensemble(rod, y0, n_steps, dt, keys, save_every):
     run = eqx.filter_vmap(
-        lambda k: rs.solve_thermal(rod, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k,
-                                   save_every=save_every).ys
+        lambda k: (
+            rs.solve_thermal(
+                rod, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k, save_every=save_every
+            ).ys
+        )
     )
     return run(keys)
 
@@ -79,12 +83,18 @@ def test_thermal_run_through_z_axis_stays_finite(getkey):
     t = rs.tangents(rod.unpack(y0)[0])
     assert float(jnp.min(jnp.linalg.norm(jnp.cross(t, jnp.array([0.0, 0, 1])), axis=-1))) < 1e-12
     lab = eqx.tree_at(lambda m: m.frame, rod, rs.LabFrame())
-    assert not bool(jnp.all(jnp.isfinite(lab.normals(rod.unpack(y0)[0]))))
+    r0 = rod.unpack(y0)[0]
+    # there the lab frame's normals are ill-defined (their derivative blows up) ...
+    assert float(jnp.max(jnp.abs(jax.jacfwd(lab.normals)(r0)))) > 1e8
+    assert float(jnp.max(jnp.abs(jax.jacfwd(rod.normals)(r0)))) < 10
     dt = 0.3 * rs.max_stable_step(rod, y0)
-    sol = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 3000, jnp.asarray(dt), getkey(), save_every=100)
+    sol = rs.solve_thermal(
+        rod, y0, jnp.asarray(0.0), 3000, jnp.asarray(dt), getkey(), save_every=100
+    )
     assert bool(jnp.all(jnp.isfinite(sol.ys)))
     lengths = jnp.linalg.norm(jnp.diff(rod.unpack(sol.ys[-1])[0], axis=0), axis=-1)
-    np.testing.assert_allclose(lengths, 1.0, atol=0.1)
+    # bond lengths fluctuate with standard deviation 1/sqrt(K), K = 16 A = 320
+    np.testing.assert_allclose(lengths, 1.0, atol=5 / np.sqrt(320.0))
 
 
 def test_brownian_path_keyed_on_step(getkey):
@@ -123,13 +133,20 @@ def test_ensembles_batch_over_keys_and_parameters(getkey):
     np.testing.assert_allclose(ys[1], single, rtol=1e-12, atol=1e-14)
     # over parameters: a batch of rods with different drive frequencies
     omegas = jnp.array([0.0, 3.0, 6.0])
-    rods = eqx.filter_vmap(lambda w: eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(w)))(omegas)
+    rods = eqx.filter_vmap(lambda w: eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(w)))(
+        omegas
+    )
     batch = eqx.filter_vmap(
         lambda m: rs.solve_thermal(m, y0, jnp.asarray(0.0), 50, dt, keys[0], save_every=50).ys
     )(rods)
     ref = rs.solve_thermal(
-        eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(6.0)), y0, jnp.asarray(0.0), 50, dt,
-        keys[0], save_every=50,
+        eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(6.0)),
+        y0,
+        jnp.asarray(0.0),
+        50,
+        dt,
+        keys[0],
+        save_every=50,
     ).ys
     np.testing.assert_allclose(batch[2], ref, rtol=1e-12, atol=1e-14)
 

@@ -1,0 +1,200 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import rodsde as rs
+from rodsde._cli import main
+
+
+def _thermal_rod():
+    return rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_results_file_is_self_describing(tmp_path):
+    rod = _thermal_rod()
+    config = rs.RunConfig(t_end=0.02, chunks=2, saves_per_chunk=5, dt=1e-3, seed=3)
+    path = tmp_path / "run.nc"
+    rs.simulate(rod, rs.arc(rod, 0.3), config, path, attrs=dict(reduced=dict(n_bonds=4)))
+    # readable without rodsde
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert ds["positions"].shape == (10, 5, 3)
+        assert ds["time"].attrs["units"] == "tau0"
+        assert ds.attrs["seed"] == 3 and ds.attrs["dt"] == pytest.approx(1e-3)
+        assert ds.attrs["solver"] == "GeometricEulerMaruyama"
+        assert ds.attrs["reduced_n_bonds"] == 4
+        assert "dt_stability_limit" in ds.attrs
+        np.testing.assert_allclose(ds["time"].values, 1e-3 * np.arange(2, 21, 2), rtol=1e-12)
+
+
+def test_interrupted_thermal_run_resumes_identically(tmp_path):
+    rod = _thermal_rod()
+    y0 = rs.arc(rod, 0.3)
+    config = rs.RunConfig(t_end=0.04, chunks=4, saves_per_chunk=2, dt=1e-3, seed=7)
+    whole = rs.simulate(rod, y0, config, tmp_path / "whole.nc")
+
+    def stop_after_two(report):
+        if report.chunk == 1:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=stop_after_two)
+    partial = rs.open_results(tmp_path / "part.nc")
+    assert len(partial["time"]) == 4  # what was computed is kept
+    resumed = rs.simulate(rod, y0, config, tmp_path / "part.nc", resume=True)
+    np.testing.assert_array_equal(resumed["positions"].values, whole["positions"].values)
+    np.testing.assert_array_equal(resumed["psi"].values, whole["psi"].values)
+
+
+def test_interrupted_deterministic_run_resumes_identically(tmp_path):
+    params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.5)
+    rod = rs.Rod.from_reduced(params, hydrodynamics=False)
+    y0 = rs.arc(rod, 0.1)
+    config = rs.RunConfig(t_end=0.02, chunks=3, saves_per_chunk=2)
+    whole = rs.simulate(rod, y0, config, tmp_path / "whole.nc")
+
+    def stop(report):
+        if report.chunk == 0:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=stop)
+    resumed = rs.simulate(rod, y0, config, tmp_path / "part.nc", resume=True)
+    np.testing.assert_array_equal(resumed["positions"].values, whole["positions"].values)
+
+
+def test_resume_refuses_other_parameters(tmp_path):
+    rod = _thermal_rod()
+    config = rs.RunConfig(t_end=0.01, chunks=1, saves_per_chunk=1, dt=1e-3)
+    rs.simulate(rod, rs.straight(rod), config, tmp_path / "a.nc", attrs=dict(tag=1))
+    with pytest.raises(ValueError, match="other parameters"):
+        rs.simulate(
+            rod, rs.straight(rod), config, tmp_path / "a.nc", attrs=dict(tag=2), resume=True
+        )
+
+
+def test_failed_chunk_keeps_frames(tmp_path):
+    # max_steps too small for the second chunk: the first chunk stays in the file.
+    params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.5)
+    rod = rs.Rod.from_reduced(params, hydrodynamics=False)
+    path = tmp_path / "f.nc"
+    config = rs.RunConfig(t_end=0.02, chunks=2, saves_per_chunk=2, rtol=1e-12, atol=1e-12)
+    import rodsde._run as run_module
+
+    original = run_module.solve_deterministic
+    calls = []
+
+    def limited(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs, max_steps=10_000 if len(calls) == 1 else 2)
+
+    run_module.solve_deterministic = limited
+    try:
+        with pytest.raises(RuntimeError, match="frames up to there are saved"):
+            rs.simulate(rod, rs.arc(rod, 0.1), config, path)
+    finally:
+        run_module.solve_deterministic = original
+    ds = rs.open_results(path)
+    assert len(ds["time"]) >= 3 and float(ds["time"][2]) == pytest.approx(0.01)
+
+
+def test_cli_bad_input_one_line_error(tmp_path):
+    for args, name in [
+        (["--bonds", "1"], "--bonds"),
+        (["--persistence", "-3"], "--persistence"),
+        (["--omega-ratio", "inf"], "--omega-ratio"),
+        (["--twist-ratio", "0"], "--twist-ratio"),
+        (["--no-such-flag"], "--no-such-flag"),
+    ]:
+        proc = subprocess.run(
+            [sys.executable, "-m", "rodsde._cli", "run", *args, "--out", str(tmp_path)],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode != 0
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and name in lines[0], proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
+def test_cli_unreadable_results_file(tmp_path, capsys):
+    (tmp_path / "results.nc").write_text("not a netCDF file")
+    code = main(
+        [
+            "run",
+            "--bonds",
+            "4",
+            "--thermal",
+            "--t-end",
+            "0.01",
+            "--out",
+            str(tmp_path),
+            "--resume",
+            "--quiet",
+        ]
+    )
+    assert code != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
+
+
+def test_cli_help_documents_every_flag():
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde._cli", "run", "--help"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0
+    for flag in (
+        "--bonds",
+        "--persistence",
+        "--twist-ratio",
+        "--omega-ratio",
+        "--free-draining",
+        "--thermal",
+        "--seed",
+        "--t-end",
+        "--out",
+        "--base",
+        "--external-force",
+        "--resume",
+        "--dt",
+    ):
+        assert flag in proc.stdout
+
+
+def test_cli_run_writes_results_summary_and_figure(tmp_path):
+    out = tmp_path / "run"
+    code = main(
+        [
+            "run",
+            "--bonds",
+            "4",
+            "--persistence",
+            "3",
+            "--thermal",
+            "--t-end",
+            "0.01",
+            "--chunks",
+            "1",
+            "--saves-per-chunk",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["state"] in ("twirling", "overwhirling")
+    assert summary["parameters"]["reduced"]["n_bonds"] == 4
+    assert summary["parameters"]["physical"]["viscosity"] == 1e-3
+    assert (out / "figure.png").stat().st_size > 10_000
+    ds = rs.open_results(out / "results.nc")
+    assert np.all(np.isfinite(ds["positions"].values))
+    assert ds.attrs["rodsde_version"] == rs.__version__
