@@ -66,6 +66,16 @@ from ._solve import (
     stiffness as stiffness,
 )
 from ._solvers import GeometricEulerMaruyama as GeometricEulerMaruyama
+from ._stability import (
+    critical_frequency as critical_frequency,
+    critical_frequency_value as critical_frequency_value,
+    CriticalPoint as CriticalPoint,
+    growth_rate as growth_rate,
+    leading_eigenvalue as leading_eigenvalue,
+    spectrum as spectrum,
+    stability_jacobian as stability_jacobian,
+    twirling_fixed_point as twirling_fixed_point,
+)
 from ._units import (
     critical_frequency_theory as critical_frequency_theory,
     PhysicalParameters as PhysicalParameters,

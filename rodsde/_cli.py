@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
         "at its base; writes DIR/results.nc, DIR/summary.json and DIR/figure.png. "
         "Defaults: the paper's Fig. 1(a) case, N = 30, L_p/L = 1000, omega/omega_c = 1.2, "
         f"zero temperature, from a straight rod with a small kick (a circular arc of "
-        f"bending angle {DEFAULT_KICK} rad, R/L ~ 1 %%).",
+        f"bending angle {DEFAULT_KICK} rad, R/L ~ 1%).",
     )
     _add_shared(run)
     run.add_argument(
@@ -205,7 +205,78 @@ def build_parser() -> argparse.ArgumentParser:
         help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    crit = sub.add_parser(
+        "critical",
+        help="critical frequency of the twirling state by linear stability",
+        description="Find omega_c, where the leading Hopf pair of the twirling state of a "
+        "clamped rod crosses zero, and compare it with eq. (6), 8.9 mu_r A/L^2 "
+        "(mu_r per length, L = N a). Frequencies in reduced units mu0 k_BT/a^2.",
+    )
+    _add_shared(crit)
+    crit.add_argument(
+        "--rtol",
+        type=_positive,
+        default=1e-10,
+        help="root-finder tolerance on omega_c relative to eq. (6) (default 1e-10)",
+    )
+    crit.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
+
+
+def _critical(args) -> int:
+    import rodsde as rs
+
+    params = rs.ReducedParameters.from_omega_ratio(
+        args.bonds, args.persistence, 1.0, twist_ratio=args.twist_ratio
+    )
+    rod = rs.Rod.from_reduced(params, hydrodynamics=not args.free_draining)
+    wall = time.perf_counter()
+    cp = rs.critical_frequency(rod, rtol=args.rtol)
+    wall = time.perf_counter() - wall
+    out = dict(
+        omega_c=cp.omega_c,
+        omega_c_theory=params.omega_c,
+        ratio=cp.omega_c / params.omega_c,
+        chi_c=cp.chi_c,
+        chi_c_over_omega_c=cp.chi_c / cp.omega_c,
+        tolerance=cp.tolerance,
+        growth_rate_at_omega_c=cp.residual,
+        parameters=dict(
+            n_bonds=args.bonds,
+            persistence_ratio=args.persistence,
+            twist_ratio=args.twist_ratio,
+            hydrodynamics="free-draining" if args.free_draining else "Rotne-Prager",
+            rotational_mobility=params.rotational_mobility,
+            stretch_ratio=params.stretch_ratio,
+        ),
+        units="reduced: frequencies in mu0 k_BT / a^2",
+        wall_time_s=wall,
+    )
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"N = {args.bonds}, L_p/L = {args.persistence:g}, C/A = {args.twist_ratio:g}, "
+            f"{out['parameters']['hydrodynamics']}\n"
+            f"omega_c = {cp.omega_c:.6g} (eq. 6: {params.omega_c:.6g}, ratio {out['ratio']:.4f})\n"
+            f"whirl frequency at onset chi_c = {cp.chi_c:.6g} (chi_c/omega_c = "
+            f"{out['chi_c_over_omega_c']:.3e})"
+        )
+    return 0
+
+
+def _enable_compilation_cache():
+    # Repeated commands reuse compiled code (e.g. the stability Jacobian).
+    import jax
+
+    cache = os.path.join(os.path.expanduser("~"), ".cache", "rodsde", "jax")
+    try:
+        os.makedirs(cache, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    except (OSError, AttributeError):
+        pass
 
 
 def _run(args) -> int:
@@ -307,13 +378,12 @@ def _run(args) -> int:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _enable_compilation_cache()
     try:
         if args.command == "run":
             return _run(args)
         if args.command == "critical":
-            from ._critical_cli import critical
-
-            return critical(args)
+            return _critical(args)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"rodsde {args.command}: error: {err}", file=sys.stderr)
         return 1

@@ -4,6 +4,7 @@ Frequencies in reduced units mu0 k_BT / a^2, times in tau0 = a^2 / (mu0 k_BT).
 """
 
 import abc
+from collections.abc import Sequence
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -48,7 +49,7 @@ class StepDrive(AbstractDrive):
     omegas: Float[Array, " levels"]
     hold: Float[Array, ""]
 
-    def __init__(self, omegas: Float[ArrayLike, " levels"], hold: Float[ArrayLike, ""]):
+    def __init__(self, omegas: ArrayLike | Sequence[float], hold: float | ArrayLike):
         omegas = np.asarray(omegas, dtype=float)
         if omegas.ndim != 1 or omegas.size == 0 or not np.all(np.isfinite(omegas)):
             raise ValueError("omegas must be a non-empty 1-d array of finite frequencies.")
@@ -64,11 +65,11 @@ class StepDrive(AbstractDrive):
     def phase(self, t):
         k = jnp.clip(jnp.floor(t / self.hold), 0, self.omegas.shape[0] - 1).astype(int)
         before = self.hold * (jnp.cumsum(self.omegas) - self.omegas)
-        return before[k] + self.omegas[k] * (t - k * self.hold)
+        return before[k] + self.omegas[k] * (t - k.astype(self.hold.dtype) * self.hold)
 
     def level_times(self) -> Float[Array, " levels"]:
         """Start time of every level (tau0)."""
-        return jnp.arange(self.omegas.shape[0]) * self.hold
+        return jnp.arange(self.omegas.shape[0], dtype=self.hold.dtype) * self.hold
 
 
 def step_ramp(start: float, stop: float, step: float, hold: float, down: bool = False) -> StepDrive:

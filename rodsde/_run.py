@@ -125,9 +125,10 @@ def simulate(
     )
     if thermal:
         dt, limit = _thermal_step(rod, y0, config)
-        steps_per_chunk = max(1, round(chunk_time / dt))
+        # Whole steps per chunk, a multiple of the save interval, never above dt.
+        steps_per_chunk = max(1, math.ceil(chunk_time / dt))
         save_every = max(1, steps_per_chunk // config.saves_per_chunk)
-        steps_per_chunk = save_every * max(1, steps_per_chunk // save_every)
+        steps_per_chunk = save_every * math.ceil(steps_per_chunk / save_every)
         dt = chunk_time / steps_per_chunk
         meta.update(
             solver="GeometricEulerMaruyama",

@@ -1,0 +1,773 @@
+"""Throughput benchmark of rodsde's thermal integrator.
+
+Case: N = 30 bonds, L_p/L = 1e3, omega/omega_c = 1.2, Rotne-Prager hydrodynamics,
+clamped base, k_BT = 1; state y0 = twirling twist profile on a circular arc of bending
+angle 0.3 rad; thermal step dt = 0.5 x `rodsde.max_stable_step(rod, y0)` (tau0).
+
+All times are wall-clock seconds from `time.perf_counter`, the best of `--repeats` runs,
+with compilation excluded (every jitted function is called once with the same static
+arguments before it is timed). Numbers reported:
+
+- `drift_evals_per_s` (1/s): evaluations of `rod.drift(t, y)` per second, inside one
+  jitted `lax.fori_loop`, so Python dispatch is excluded. Each iteration feeds
+  1e-30 x sum(drift) back into the state, so every output element is live and XLA
+  cannot drop any work.
+- `diffrax_steps_per_s` (1/s): fixed thermal steps per second of one trajectory through
+  `rodsde.solve_thermal` (Diffrax, `GeometricEulerMaruyama`, one save at the end).
+- `diffrax_batch_steps_per_s` (1/s): trajectory-steps per second (batch x steps / time)
+  of `solve_thermal` under `eqx.filter_vmap` over a batch of keys (64 by default).
+- `scan_steps_per_s` (1/s): the same step written as a bare `jax.lax.scan` over
+  `rodsde._solvers._geometric_increment`, noise dW = sqrt(dt) normal(fold_in(key, k)),
+  no Diffrax; one trajectory, same number of steps.
+- `diffrax_over_scan` (dimensionless): diffrax time / scan time for the same number of
+  steps, i.e. Diffrax's overhead on this step (target <= 1.5). The two are timed
+  alternately, so a change of machine load affects both alike.
+- `numpy_steps_per_s` (1/s): one Euler-Maruyama step of the same model written in plain
+  NumPy (Rotne-Prager matrix, Schur complement for the two clamped beads, Cholesky noise
+  factor, Ito drift, stretch/bend/twist forces and torques, geometric twist update), one
+  trajectory, noise drawn with NumPy's generator inside the timed loop. Its forces (at
+  y0 and at a randomly perturbed, stretched state) and one whole step (same dW) are
+  checked against `rod.forces` and `_geometric_increment` in the same run
+  (`numpy_check_relative_errors`, max |difference| / max |reference|); if the forces
+  disagree by more than 1e-8, the benchmark uses a jitted `rod.forces` instead and says
+  so in the table and in `numpy_forces`.
+- `default_run_wall_s` (s): wall time of the default `rodsde run --out DIR --quiet`
+  (zero temperature, t_end = 10 tau0) as a subprocess, compilation included; only with
+  `--with-default-run` (takes several minutes), otherwise null.
+
+Also recorded: `best_times_s` (s, the timed calls themselves), `first_call_s` (s, the
+compiling first calls, compilation plus one run) and `diffrax_batch_calls_per_s`.
+Results and machine information (platform, CPU count, load average, package versions,
+git commit) go to a JSON file (`--out`, default benchmarks/results.json); a short table
+is printed.
+
+Usage: python benchmarks/benchmark.py [--steps 1000] [--batch 64] [--with-default-run]
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.random as jr
+import numpy as np
+
+import rodsde as rs  # enables x64
+from rodsde._solvers import _geometric_increment
+
+
+N_BONDS = 30
+PERSISTENCE = 1e3
+OMEGA_RATIO = 1.2
+ARC_ANGLE = 0.3  # rad
+DT_SAFETY = 0.5
+FORCE_TOLERANCE = 1e-8  # relative agreement required of the NumPy forces
+
+
+# ---------------------------------------------------------------------------------------
+# timing helpers
+
+
+def best_time(fn, repeats: int):
+    """Smallest wall time (s) of `repeats` calls of `fn` (which must block until done),
+    and the last call's result."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - start)
+    return min(times), result
+
+
+def best_times_interleaved(fns, repeats: int):
+    """`best_time` for several functions, called in turn within every repeat."""
+    times = [[] for _ in fns]
+    results = [None] * len(fns)
+    for _ in range(repeats):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            results[i] = fn()
+            times[i].append(time.perf_counter() - start)
+    return [(min(ts), res) for ts, res in zip(times, results)]
+
+
+def first_call_time(fn) -> float:
+    """Wall time (s) of one call, here the compiling one."""
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+# ---------------------------------------------------------------------------------------
+# JAX benchmarks
+
+
+@eqx.filter_jit
+def drift_loop(rod, y0, t, n_evals: int):
+    """`n_evals` dependent drift evaluations in one compiled loop."""
+
+    def body(_, y):
+        return y + 1e-30 * jnp.sum(rod.drift(t, y))
+
+    return jax.lax.fori_loop(0, n_evals, body, y0)
+
+
+@eqx.filter_jit
+def diffrax_batch(rod, y0, t0, n_steps: int, dt, keys):
+    """`solve_thermal` for every key of `keys` (one trajectory each)."""
+
+    def one(key):
+        return rs.solve_thermal(rod, y0, t0, n_steps, dt, key, save_every=n_steps)
+
+    return eqx.filter_vmap(one)(keys)
+
+
+@eqx.filter_jit
+def scan_steps(rod, y0, t0, n_steps: int, dt, key):
+    """`n_steps` thermal steps as a bare `lax.scan`; returns the final state."""
+
+    def body(y, k):
+        ta = t0 + k * dt
+        dw = jnp.sqrt(dt) * jr.normal(jr.fold_in(key, k), (rod.noise_size,))
+        return _geometric_increment(rod, ta, ta + dt, y, dw), None
+
+    y, _ = jax.lax.scan(body, y0, jnp.arange(n_steps))
+    return y
+
+
+# ---------------------------------------------------------------------------------------
+# NumPy reference implementation (TransportFrame, Rotne-Prager, clamped base)
+
+
+@dataclasses.dataclass(frozen=True)
+class NumpyModel:
+    """Plain-float copy of the parameters of a clamped, Rotne-Prager, constant-drive
+    `Rod` (reduced units)."""
+
+    n_bonds: int
+    bend: float  # A
+    twist: float  # C
+    stretch: float  # K
+    strain0: np.ndarray  # intrinsic (Omega_1, Omega_2, Omega_3)
+    mu_r: float
+    temperature: float
+    external_force: float
+    omega: float
+
+    @classmethod
+    def from_rod(cls, rod: rs.Rod) -> "NumpyModel":
+        if rod.base != "clamped":
+            raise ValueError("the NumPy step covers the clamped base only")
+        if not isinstance(rod.mobility, rs.RotnePrager):
+            raise ValueError("the NumPy step covers Rotne-Prager mobility only")
+        if not isinstance(rod.frame, rs.TransportFrame):
+            raise ValueError("the NumPy step covers the TransportFrame reference only")
+        if not isinstance(rod.drive, rs.ConstantDrive):
+            raise ValueError("the NumPy step covers a constant drive only")
+        return cls(
+            n_bonds=rod.n_bonds,
+            bend=float(rod.bend_modulus),
+            twist=float(rod.twist_modulus),
+            stretch=float(rod.stretch_modulus),
+            strain0=np.asarray(rod.intrinsic_strain, dtype=float),
+            mu_r=float(rod.rotational_mobility),
+            temperature=float(rod.temperature),
+            external_force=float(rod.external_force),
+            omega=float(rod.drive.omega),
+        )
+
+
+def _cross(a, b):
+    """Cross product over the last axis (faster than np.cross for small arrays)."""
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1, keepdims=True)
+
+
+def np_transport(t_from, t_to, v):
+    """Minimal rotation of `v` taking unit `t_from` to unit `t_to`."""
+    c = _dot(t_from, t_to)
+    k = _cross(t_from, t_to)
+    return c * v + _cross(k, v) + _dot(k, v) * k / (1 + c)
+
+
+def np_transport_matrices(t_from, t_to):
+    """Matrices of `np_transport`: P = c I + [k]_x + k k^T / (1 + c), shape (..., 3, 3)."""
+    c = np.sum(t_from * t_to, axis=-1)[..., None, None]
+    k = _cross(t_from, t_to)
+    skew = np.zeros(k.shape + (3,))
+    skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+    skew = skew - np.swapaxes(skew, -1, -2)
+    return c * np.eye(3) + skew + k[..., :, None] * k[..., None, :] / (1 + c)
+
+
+def np_normals(t):
+    """Transport (Bishop) reference normals: y^ carried from x^ to t_1, then from each
+    tangent to the next. The transport matrices are built at once; only the 3-vector
+    chain is sequential. Normalised once at the end (rodsde renormalises every bond;
+    the difference is round-off)."""
+    ex = np.array([1.0, 0.0, 0.0])
+    mats = np_transport_matrices(np.concatenate([ex[None], t[:-1]]), t)
+    n = np.empty_like(t)
+    v = np.array([0.0, 1.0, 0.0])
+    for k in range(t.shape[0]):
+        v = mats[k] @ v
+        n[k] = v
+    n = n - _dot(n, t) * t
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def np_tangents(r):
+    u = r[1:] - r[:-1]
+    length = np.linalg.norm(u, axis=-1, keepdims=True)
+    return u / length, length
+
+
+def np_forces(m: NumpyModel, r, theta):
+    """Elastic forces on the beads (k_BT/a) at fixed material frames, and torques about
+    the tangents (k_BT), by hand-written gradients of the stretch, bend and twist
+    energies (the reference twist of the transport frame is zero).
+
+    Under a displacement that carries each material frame by the minimal rotation of its
+    tangent, d_c changes by -t (d_c . dt); the curvature binormal kb is normal to both
+    tangents, so the bend strains Omega_c = kb . d_c change only through kb, and the
+    twist theta_k - theta_{k-1} changes by kb' . (dt_{k-1} + dt_k) / 2 with
+    kb' = 2 t_{k-1} x t_k / (1 + t_{k-1} . t_k) (the holonomy of the transport).
+    """
+    t, length = np_tangents(r)
+    n = np_normals(t)
+    b = _cross(t, n)
+    cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    d1, d2 = cos * n + sin * b, -sin * n + cos * b
+    t0, t1 = t[:-1], t[1:]
+    tsum = t0 + t1
+    msum = np.linalg.norm(tsum, axis=-1, keepdims=True)
+    cr = _cross(t0, t1)
+    kb = 2 * cr / msum  # (vertices, 3)
+
+    # Bend: E = A/4 sum over vertices and both sides of |Omega - Omega0|^2.
+    om = np.empty((t.shape[0] - 1, 2, 2))
+    for side, sl in enumerate((slice(None, -1), slice(1, None))):
+        om[:, side, 0] = np.sum(kb * d1[sl], -1)
+        om[:, side, 1] = np.sum(kb * d2[sl], -1)
+    dom = 0.5 * m.bend * (om - m.strain0[:2])  # dE/dOmega
+    g = (  # dE/dkb
+        dom[:, 0, 0, None] * d1[:-1]
+        + dom[:, 0, 1, None] * d2[:-1]
+        + dom[:, 1, 0, None] * d1[1:]
+        + dom[:, 1, 1, None] * d2[1:]
+    )
+    gc = _dot(g, cr)
+    common = -2 * gc / msum**2 * (tsum / msum)
+    de_dt = np.zeros_like(t)
+    de_dt[:-1] += 2 / msum * _cross(t1, g) + common
+    de_dt[1:] += 2 / msum * _cross(g, t0) + common
+
+    # Twist: E = C/2 sum over vertices of (theta_k - theta_{k-1} - Omega0_3)^2.
+    tau = m.twist * (theta[1:] - theta[:-1] - m.strain0[2])  # dE/dtwist
+    holonomy = 0.5 * tau[:, None] * 2 * cr / (1 + _dot(t0, t1))
+    de_dt[:-1] += holonomy
+    de_dt[1:] += holonomy
+
+    # Stretch: E = K/2 sum over bonds of (|u| - 1)^2; then chain rule through t = u/|u|.
+    de_du = m.stretch * (length - 1) * t + (de_dt - _dot(de_dt, t) * t) / length
+    force = np.zeros_like(r)
+    force[:-1] += de_du
+    force[1:] -= de_du
+
+    # Torques -dE/dtheta: d(d1)/dtheta = d2, d(d2)/dtheta = -d1.
+    de_dth_side = dom[..., 0] * om[..., 1] - dom[..., 1] * om[..., 0]  # (vertices, side)
+    de_dth = np.zeros(t.shape[0])
+    de_dth[:-1] += de_dth_side[:, 0] - tau
+    de_dth[1:] += de_dth_side[:, 1] + tau
+    return force, -de_dth
+
+
+def _rpy_scalars(dr):
+    """Rotne-Prager-Yamakawa coefficients and their radial derivatives for separations
+    `dr` (..., 3): iso, aniso, rhat, r, iso', aniso'; zero derivatives at r = 0."""
+    r2 = np.sum(dr**2, axis=-1)
+    zero = r2 == 0
+    r = np.sqrt(np.where(zero, 1.0, r2))
+    rhat = dr / r[..., None]
+    far = (r >= 1.0) & ~zero
+    near = ~far & ~zero
+    rf = np.where(far, r, 1.0)
+    rn = np.where(near, r, 0.0)
+    iso = np.where(far, 3 / (8 * rf) * (1 + 1 / (6 * rf**2)), 1 - 9 * rn / 16)
+    aniso = np.where(far, 3 / (8 * rf) * (1 - 1 / (2 * rf**2)), 3 * rn / 16)
+    diso = np.where(far, -3 / (8 * rf**2) - 3 / (16 * rf**4), np.where(near, -9 / 16, 0.0))
+    daniso = np.where(far, -3 / (8 * rf**2) + 9 / (16 * rf**4), np.where(near, 3 / 16, 0.0))
+    return iso, aniso, rhat, r, diso, daniso
+
+
+def np_rotne_prager(r):
+    """The 3(N+1) x 3(N+1) Rotne-Prager-Yamakawa mobility (units mu0)."""
+    n = r.shape[0]
+    iso, aniso, rhat, *_ = _rpy_scalars(r[:, None, :] - r[None, :, :])
+    blocks = iso[:, :, None, None] * np.eye(3) + aniso[:, :, None, None] * (
+        rhat[..., :, None] * rhat[..., None, :]
+    )  # (i, j, alpha, beta)
+    return blocks.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
+
+
+def np_base_column_jacobian(r):
+    """d H_ia / d x_j for the mobility columns H = mu[:, :6] of the two clamped beads,
+    shape (3n, 6, 3n). Column block b of bead p is T(r_p - r_b), so only x_p and x_b
+    enter it."""
+    n = r.shape[0]
+    dr = r[:, None, :] - r[None, :2, :]  # (p, b, 3)
+    _, aniso, rhat, dist, diso, daniso = _rpy_scalars(dr)
+    eye = np.eye(3)
+    # dT_ab/dd_g = iso' rh_g d_ab + aniso' rh_a rh_b rh_g + aniso d(rh_a rh_b)/dd_g
+    proj = eye - rhat[..., :, None] * rhat[..., None, :]  # (p, b, a, g)
+    inv_r = np.where(dist > 0, 1 / dist, 0.0)[..., None, None, None]
+    d_tensor = (
+        diso[..., None, None, None] * eye[:, :, None] * rhat[..., None, None, :]
+        + daniso[..., None, None, None]
+        * rhat[..., :, None, None]
+        * rhat[..., None, :, None]
+        * rhat[..., None, None, :]
+        + aniso[..., None, None, None]
+        * inv_r
+        * (
+            proj[..., :, None, :] * rhat[..., None, :, None]
+            + rhat[..., :, None, None] * proj[..., None, :, :]
+        )
+    )  # (p, b, alpha, beta, gamma)
+    jac = np.zeros((n, 3, 2, 3, n, 3))
+    p = np.arange(n)[:, None]
+    b = np.arange(2)[None, :]
+    jac[p, :, b, :, p, :] += d_tensor
+    jac[p, :, b, :, b, :] -= d_tensor
+    return jac.reshape(3 * n, 6, 3 * n)
+
+
+def np_ito_drift(m: NumpyModel, r, mu):
+    """k_BT div(mu_eff) on the free coordinates (a/tau0), as in `Rod.ito_drift`."""
+    n3 = mu.shape[0]
+    c = np.arange(6)
+    free = np.ones(n3)
+    free[c] = 0.0
+    h = mu[:, c]
+    jac = np_base_column_jacobian(r)
+    w = np.linalg.inv(h[c])
+    hw = h @ w
+    held_div = np.einsum("iaa->i", jac[:, :, c])
+    b1 = np.einsum("iaj,ja,j->i", jac, hw, free)
+    dw_h = w @ np.einsum("bdj,jd->b", jac[c], free[:, None] * (h @ w.T))
+    b2 = -h @ dw_h
+    b3 = hw @ np.einsum("jbj,j->b", jac, free)
+    return m.temperature * (-held_div - b1 - b2 - b3) * free
+
+
+def np_signed_angle(u, v, axis):
+    return np.arctan2(np.sum(_cross(u, v) * axis, -1), np.sum(u * v, -1))
+
+
+def numpy_step(m: NumpyModel, t0, t1, y, dw, forces=None):
+    """One geometric Euler-Maruyama step (as `GeometricEulerMaruyama`), in NumPy.
+
+    `forces(r, theta) -> (force, torque)` defaults to `np_forces`."""
+    forces = (lambda r, th: np_forces(m, r, th)) if forces is None else forces
+    nb = m.n_bonds + 1
+    n3 = 3 * nb
+    dt = t1 - t0
+    r = y[:n3].reshape(nb, 3)
+    psi = y[n3:]
+    force, torque = forces(r, psi + m.omega * t0)
+    force[0, 0] += m.external_force
+
+    mu = np_rotne_prager(r)
+    c = np.arange(6)
+    held = np.zeros(n3)
+    held[c] = 1.0
+    h = mu[:, c]
+    # Velocities with the virtual base forces, and the Schur-complement noise factor.
+    v = mu @ force.reshape(-1)
+    v = (v - h @ np.linalg.solve(h[c], v[c])) * (1 - held)
+    meff = (mu - h @ np.linalg.solve(h[c], h.T)) * np.outer(1 - held, 1 - held)
+    chol = np.linalg.cholesky(meff + np.diag(held)) * (1 - held)[:, None]
+    noise_r = np.sqrt(2 * m.temperature) * (chol @ dw[:n3])
+
+    drift = v + np_ito_drift(m, r, mu)
+    r1 = r + (drift * dt + noise_r).reshape(nb, 3)
+
+    dphase = m.omega * (t1 - t0)
+    spin = m.mu_r * torque * dt
+    spin[1:] += np.sqrt(2 * m.temperature * m.mu_r) * dw[n3:]
+    spin[0] = dphase
+    t_old, _ = np_tangents(r)
+    t_new, _ = np_tangents(r1)
+    n_old, n_new = np_normals(t_old), np_normals(t_new)
+    kinematic = np_signed_angle(n_new, np_transport(t_old, t_new, n_old), t_new)
+    return np.concatenate([r1.reshape(-1), psi + spin + kinematic - dphase])
+
+
+@eqx.filter_jit
+def jax_forces(rod, r, theta):
+    """Jitted `rod.forces`, the reference for the NumPy forces."""
+    return rod.forces(r, theta)
+
+
+def relative_error(a, b) -> float:
+    """max |a - b| / max |b|."""
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+def check_numpy(rod, model, y0, dt, key):
+    """Compare the NumPy forces with `rod.forces` (at y0 and at a perturbed, stretched
+    state) and one NumPy step with `_geometric_increment` (same dW). Returns relative
+    errors of forces, torques and the step's increment y1 - y0."""
+    n3 = 3 * rod.n_beads
+    k1, k2, k3 = jr.split(key, 3)
+    r0, psi0 = rod.unpack(y0)
+    r_pert = r0 + 0.02 * jr.normal(k1, r0.shape)
+    r_pert = r_pert.at[:2].set(r0[:2])
+    th_pert = psi0 + 0.3 * jr.normal(k2, psi0.shape)
+    err_f, err_m = 0.0, 0.0
+    for r, th in ((r0, psi0), (r_pert, th_pert)):
+        f_ref, m_ref = jax_forces(rod, r, th)
+        f_np, m_np = np_forces(model, np.asarray(r), np.asarray(th))
+        err_f = max(err_f, relative_error(f_np, f_ref))
+        err_m = max(err_m, relative_error(m_np, m_ref))
+
+    dw = np.sqrt(dt) * np.asarray(jr.normal(k3, (rod.noise_size,)))
+    t0 = 0.1 * dt
+    y_jax = eqx.filter_jit(_geometric_increment)(rod, t0, t0 + dt, y0, jnp.asarray(dw))
+    y_np = numpy_step(model, t0, t0 + dt, np.asarray(y0), dw)
+    err_step = relative_error(y_np - np.asarray(y0), np.asarray(y_jax) - np.asarray(y0))
+    err_step_r = relative_error(y_np[:n3] - y0[:n3], np.asarray(y_jax)[:n3] - y0[:n3])
+    return dict(forces=err_f, torques=err_m, step=err_step, step_positions=err_step_r)
+
+
+# ---------------------------------------------------------------------------------------
+# default run
+
+
+def default_run() -> float:
+    """Wall time (s) of `rodsde run --out TMP --quiet` as a subprocess (run once)."""
+    exe = Path(sys.executable).with_name("rodsde")
+    cmd = [str(exe)] if exe.exists() else [shutil.which("rodsde") or "rodsde"]
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run([*cmd, "run", "--out", tmp, "--quiet"], check=True)
+        return time.perf_counter() - start
+
+
+# ---------------------------------------------------------------------------------------
+# machine information and output
+
+
+def machine_info() -> dict:
+    import diffrax
+    import jaxlib
+
+    info = dict(
+        platform=platform.platform(),
+        machine=platform.machine(),
+        processor=platform.processor() or None,
+        python=platform.python_version(),
+        cpu_count=os.cpu_count(),
+        cpus_available=len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        jax=jax.__version__,
+        jaxlib=jaxlib.__version__,
+        jax_backend=jax.default_backend(),
+        jax_devices=[str(d) for d in jax.devices()],
+        equinox=eqx.__version__,
+        diffrax=diffrax.__version__,
+        numpy=np.__version__,
+        rodsde=rs.__version__,
+        x64=bool(jax.config.jax_enable_x64),
+        load_average_1_5_15min=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+    )
+    try:
+        root = Path(__file__).resolve().parent.parent
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+        )
+        if commit.returncode == 0:
+            info["git_commit"] = commit.stdout.strip()
+            info["git_dirty"] = bool(dirty.stdout.strip())
+    except OSError:
+        pass
+    return info
+
+
+def print_table(rows):
+    """rows: (label, value, unit, note)."""
+    cells = [
+        (label, "null" if v is None else f"{v:,.4g}", unit, note) for label, v, unit, note in rows
+    ]
+    widths = [max(len(row[i]) for row in cells) for i in range(3)]
+    for label, value, unit, note in cells:
+        print(f"{label:<{widths[0]}}  {value:>{widths[1]}}  {unit:<{widths[2]}}  {note}".rstrip())
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(
+        description="Throughput benchmark of rodsde's thermal integrator "
+        f"(N = {N_BONDS}, L_p/L = {PERSISTENCE:g}, omega/omega_c = {OMEGA_RATIO}).",
+    )
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=1000,
+        help="thermal steps of the single-trajectory Diffrax and lax.scan timings (default 1000)",
+    )
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=64,
+        help="trajectories of the vmapped Diffrax timing (default 64)",
+    )
+    p.add_argument(
+        "--batch-steps",
+        type=int,
+        default=50,
+        help="thermal steps of the vmapped Diffrax timing (default 50)",
+    )
+    p.add_argument(
+        "--drift-evals",
+        type=int,
+        default=2000,
+        help="drift evaluations per timed loop (default 2000)",
+    )
+    p.add_argument(
+        "--numpy-steps", type=int, default=500, help="NumPy steps per timing (default 500)"
+    )
+    p.add_argument(
+        "--repeats", type=int, default=3, help="timed repeats; the best is reported (default 3)"
+    )
+    p.add_argument(
+        "--with-default-run",
+        action="store_true",
+        help="also time the default `rodsde run` (several minutes)",
+    )
+    p.add_argument(
+        "--out",
+        default=str(Path(__file__).resolve().parent / "results.json"),
+        help="JSON results file (default benchmarks/results.json)",
+    )
+    args = p.parse_args(argv)
+    for name in ("steps", "batch", "batch_steps", "drift_evals", "numpy_steps", "repeats"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    return args
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    wall_start = time.perf_counter()
+    params = rs.ReducedParameters.from_omega_ratio(N_BONDS, PERSISTENCE, OMEGA_RATIO)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    y0 = rs.twirling_state(rod, rs.arc(rod, ARC_ANGLE))
+    t0 = jnp.asarray(0.0)
+    limit = rs.max_stable_step(rod, y0)
+    dt = DT_SAFETY * limit
+    dt_arr = jnp.asarray(dt)
+    key = jr.PRNGKey(0)
+    reps = args.repeats
+    compile_s = {}
+    print(f"dt = {dt:.4g} tau0 (stability limit {limit:.4g} tau0); timing ...", flush=True)
+
+    # 1. drift evaluations in a compiled loop
+    def run_drift():
+        return drift_loop(rod, y0, t0, args.drift_evals).block_until_ready()
+
+    compile_s["drift_loop"] = first_call_time(run_drift)
+    t_drift, _ = best_time(run_drift, reps)
+
+    # 2 and 3. Diffrax and the bare lax.scan, one trajectory each, timed alternately so
+    # that their ratio is not skewed by a change of machine load between them.
+    def run_diffrax():
+        sol = rs.solve_thermal(rod, y0, t0, args.steps, dt_arr, key, save_every=args.steps)
+        jax.block_until_ready(sol.ys)
+        return sol
+
+    def run_scan():
+        return scan_steps(rod, y0, t0, args.steps, dt_arr, key).block_until_ready()
+
+    compile_s["diffrax"] = first_call_time(run_diffrax)
+    compile_s["scan"] = first_call_time(run_scan)
+    (t_diffrax, sol), (t_scan, y_scan) = best_times_interleaved([run_diffrax, run_scan], reps)
+    diffrax_ok = bool(np.all(np.isfinite(np.asarray(sol.ys)))) and int(sol.num_steps) == args.steps
+    scan_ok = bool(np.all(np.isfinite(np.asarray(y_scan))))
+
+    # 2b. Diffrax on a vmapped batch of keys
+    keys = jr.split(jr.PRNGKey(1), args.batch)
+
+    def run_batch():
+        sols = diffrax_batch(rod, y0, t0, args.batch_steps, dt_arr, keys)
+        jax.block_until_ready(sols.ys)
+        return sols
+
+    compile_s["diffrax_batch"] = first_call_time(run_batch)
+    t_batch, sols = best_time(run_batch, reps)
+    batch_ok = bool(np.all(np.isfinite(np.asarray(sols.ys))))
+
+    # 4. NumPy, checked against rodsde first
+    model = NumpyModel.from_rod(rod)
+    errors = check_numpy(rod, model, y0, dt, jr.PRNGKey(2))
+    own_forces = errors["forces"] <= FORCE_TOLERANCE and errors["torques"] <= FORCE_TOLERANCE
+    if own_forces:
+        forces, forces_source = None, "numpy (hand-written, verified against rod.forces)"
+    else:
+
+        def forces(r, th):
+            f, m = jax_forces(rod, jnp.asarray(r), jnp.asarray(th))
+            return np.array(f), np.array(m)
+
+        forces_source = "jitted rod.forces via np.asarray (NumPy forces failed the check)"
+        forces(np.asarray(y0[: 3 * rod.n_beads]).reshape(-1, 3), np.asarray(y0[3 * rod.n_beads :]))
+    rng = np.random.default_rng(0)
+    y0_np = np.asarray(y0)
+
+    def run_numpy():
+        y = y0_np
+        for k in range(args.numpy_steps):
+            dw = np.sqrt(dt) * rng.standard_normal(rod.noise_size)
+            y = numpy_step(model, k * dt, (k + 1) * dt, y, dw, forces)
+        return y
+
+    run_numpy()  # warm caches
+    t_numpy, y_numpy = best_time(run_numpy, reps)
+    numpy_ok = bool(np.all(np.isfinite(y_numpy)))
+
+    # 5. default run
+    t_default = default_run() if args.with_default_run else None
+
+    results = dict(
+        case=dict(
+            n_bonds=N_BONDS,
+            persistence_ratio=PERSISTENCE,
+            omega_ratio=OMEGA_RATIO,
+            initial_state=f"twirling_state(arc({ARC_ANGLE}))",
+            thermal=True,
+            dt=dt,
+            dt_stability_limit=limit,
+            state_size=rod.state_size,
+            noise_size=rod.noise_size,
+        ),
+        settings=dict(
+            steps=args.steps,
+            batch=args.batch,
+            batch_steps=args.batch_steps,
+            drift_evals=args.drift_evals,
+            numpy_steps=args.numpy_steps,
+            repeats=args.repeats,
+            timing="best of repeats, time.perf_counter, compile excluded",
+        ),
+        drift_evals_per_s=args.drift_evals / t_drift,
+        diffrax_steps_per_s=args.steps / t_diffrax,
+        diffrax_batch_steps_per_s=args.batch * args.batch_steps / t_batch,
+        diffrax_batch_calls_per_s=1 / t_batch,
+        scan_steps_per_s=args.steps / t_scan,
+        diffrax_over_scan=t_diffrax / t_scan,
+        diffrax_over_scan_target=1.5,
+        numpy_steps_per_s=args.numpy_steps / t_numpy,
+        numpy_forces=forces_source,
+        numpy_check_relative_errors=errors,
+        default_run_wall_s=t_default,
+        best_times_s=dict(
+            drift=t_drift, diffrax=t_diffrax, diffrax_batch=t_batch, scan=t_scan, numpy=t_numpy
+        ),
+        first_call_s=compile_s,
+        finite_results=dict(
+            diffrax=diffrax_ok, diffrax_batch=batch_ok, scan=scan_ok, numpy=numpy_ok
+        ),
+        benchmark_wall_s=time.perf_counter() - wall_start,
+        machine=machine_info(),
+    )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+
+    ratio = results["diffrax_over_scan"]
+    print_table(
+        [
+            (
+                "drift evaluations",
+                results["drift_evals_per_s"],
+                "1/s",
+                f"jitted fori_loop of {args.drift_evals}",
+            ),
+            (
+                "diffrax steps, 1 trajectory",
+                results["diffrax_steps_per_s"],
+                "1/s",
+                f"{args.steps} steps",
+            ),
+            (
+                f"diffrax steps, vmap x{args.batch}",
+                results["diffrax_batch_steps_per_s"],
+                "1/s",
+                f"trajectory-steps; {args.batch_steps} steps per call",
+            ),
+            (
+                "lax.scan steps, 1 trajectory",
+                results["scan_steps_per_s"],
+                "1/s",
+                f"{args.steps} steps",
+            ),
+            (
+                "diffrax / scan time",
+                ratio,
+                "-",
+                "target <= 1.5" + ("" if ratio <= 1.5 else "  (above target)"),
+            ),
+            (
+                "numpy steps",
+                results["numpy_steps_per_s"],
+                "1/s",
+                f"forces: {'numpy' if own_forces else 'jitted rod.forces'}; step rel. err "
+                f"{errors['step']:.1e}",
+            ),
+            (
+                "default `rodsde run`",
+                t_default,
+                "s",
+                "" if args.with_default_run else "not run (--with-default-run)",
+            ),
+        ]
+    )
+    print(
+        f"numpy check: forces {errors['forces']:.1e}, torques {errors['torques']:.1e}, "
+        f"step {errors['step']:.1e} (relative); wrote {out} "
+        f"({results['benchmark_wall_s']:.0f} s)"
+    )
+    if not all(results["finite_results"].values()):
+        print("warning: a benchmarked trajectory became non-finite", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+site_name: rodsde
+site_description: Elastohydrodynamics of a driven elastic filament (bead chain with stretch, bend and twist elasticity, Rotne-Prager hydrodynamics and thermal noise), in JAX.
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - toc.follow
+  palette:
+    - scheme: default
+      toggle:
+        icon: material/brightness-7
+        name: Dark mode
+    - scheme: slate
+      toggle:
+        icon: material/brightness-4
+        name: Light mode
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - footnotes
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+  - pymdownx.superfences
+
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            docstring_style: null
+            show_root_heading: true
+            show_root_full_path: false
+            show_signature_annotations: true
+            separate_signature: true
+            members_order: source
+            show_bases: true
+            heading_level: 2
+            show_if_no_docstring: true
+            merge_init_into_class: true
+            filters: ["!^_"]
+            show_attribute_values: false
+
+nav:
+  - Home: index.md
+  - The model: model.md
+  - Units: units.md
+  - Which solver for which run: solvers.md
+  - Running from the command line: running.md
+  - API:
+      - Rod and parameters: api/rod.md
+      - Frames and energy: api/frames.md
+      - Mobility: api/mobility.md
+      - Drives: api/drives.md
+      - Shapes: api/shapes.md
+      - Solvers: api/solvers.md
+      - Observables: api/observables.md
+      - Results files and runs: api/io.md

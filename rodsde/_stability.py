@@ -1,0 +1,231 @@
+"""Linear stability of the twirling state: spectrum, omega_c, Gamma(eps) and chi(eps).
+
+In the co-rotating variables of `Rod` (positions and psi = theta - Theta(t)) the
+twirling state of an isotropic rod is a fixed point, so its stability is the spectrum of
+the drift Jacobian there. The driven state is not an equilibrium: the Jacobian is not
+symmetric and the instability is a Hopf pair, Gamma +- i chi.
+"""
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+import scipy.optimize
+from jaxtyping import Array, Float
+
+from ._frames import LabFrame
+from ._protocols import ConstantDrive
+from ._rod import Rod
+from ._shapes import twirling_state
+
+
+__all__ = [
+    "twirling_fixed_point",
+    "stability_jacobian",
+    "spectrum",
+    "leading_eigenvalue",
+    "critical_frequency",
+    "CriticalPoint",
+    "growth_rate",
+]
+
+
+def _with_omega(rod: Rod, omega) -> Rod:
+    return eqx.tree_at(lambda m: m.drive, rod, ConstantDrive(omega))
+
+
+def _check(rod: Rod):
+    if rod.base != "clamped":
+        raise ValueError(
+            f"stability analysis needs base='clamped' (got {rod.base!r}): a sliding or "
+            "free base adds neutral rigid-body modes."
+        )
+    if not isinstance(rod.drive, ConstantDrive):
+        raise ValueError("stability analysis needs a ConstantDrive.")
+    strain = np.asarray(rod.intrinsic_strain)
+    if np.any(strain[:2] != 0):
+        raise ValueError(
+            "intrinsic_strain: the twirling state is a fixed point only without intrinsic "
+            "curvature (Omega^0_1 = Omega^0_2 = 0)."
+        )
+
+
+def _reduced_indices(rod: Rod) -> np.ndarray:
+    # Free positions and the undriven twists; psi_1 is fixed by the clamp.
+    return np.concatenate([rod.free, 3 * rod.n_beads + np.arange(1, rod.n_bonds)])
+
+
+def _analysis_rod(rod: Rod) -> Rod:
+    # The twirling state lies on the x axis, far from the lab frame's singular +-z, and
+    # the spectrum does not depend on the reference frame (a change of variables), so
+    # use the lab frame: its Jacobian compiles several times faster.
+    return eqx.tree_at(lambda m: m.frame, rod, LabFrame())
+
+
+@eqx.filter_jit
+def twirling_fixed_point(rod: Rod) -> Float[Array, " state"]:
+    """The twirling state as a root of the co-rotating drift (Newton from the analytic
+    linear twist profile; the straight shape is exact by symmetry)."""
+    y0 = twirling_state(rod)
+    idx = 3 * rod.n_beads + np.arange(1, rod.n_bonds)
+
+    def residual(psi, _):
+        return rod.drift(0.0, y0.at[idx].set(psi))[idx]
+
+    scale = rod.drive(0.0) * rod.n_bonds / (rod.twist_modulus * rod.rotational_mobility)
+    sol = optx.root_find(
+        residual,
+        optx.Newton(rtol=1e-13, atol=1e-13 * jnp.maximum(scale, 1e-300)),
+        y0[idx],
+        throw=False,
+    )
+    return y0.at[idx].set(sol.value)
+
+
+@eqx.filter_jit
+def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
+    """Jacobian of the drift at the twirling fixed point, on the free coordinates
+    (free positions, then psi_2 ... psi_N), in 1/tau0."""
+    rod = _analysis_rod(rod)
+    y = twirling_fixed_point(rod)
+    jac = jax.jacfwd(lambda z: rod.drift(0.0, z))(y)
+    idx = _reduced_indices(rod)
+    return jac[np.ix_(idx, idx)]
+
+
+def spectrum(rod: Rod) -> np.ndarray:
+    """Eigenvalues of `stability_jacobian`, sorted by decreasing real part (1/tau0)."""
+    _check(rod)
+    ev = np.linalg.eigvals(np.asarray(stability_jacobian(rod)))
+    return ev[np.argsort(-ev.real)]
+
+
+def leading_eigenvalue(rod: Rod) -> complex:
+    """The eigenvalue with the largest real part, with Im >= 0 (Gamma + i chi)."""
+    ev = spectrum(rod)
+    lead = ev[0]
+    return complex(lead.real, abs(lead.imag))
+
+
+def growth_rate(rod: Rod, omega) -> tuple[float, float]:
+    """(Gamma, chi) of the leading mode at drive `omega` (reduced units, 1/tau0)."""
+    lam = leading_eigenvalue(_with_omega(rod, jnp.asarray(omega, dtype=float)))
+    return lam.real, lam.imag
+
+
+@dataclasses.dataclass(frozen=True)
+class CriticalPoint:
+    """Result of `critical_frequency`.
+
+    - `omega_c`: drive frequency at which the leading pair crosses Re = 0 (1/tau0).
+    - `chi_c`: its imaginary part there, the whirl frequency at onset (rad/tau0).
+    - `tolerance`: absolute tolerance on `omega_c` of the root finder (1/tau0).
+    - `residual`: Re(lambda) at `omega_c` (1/tau0).
+    """
+
+    omega_c: float
+    chi_c: float
+    tolerance: float
+    residual: float
+
+
+def _bracket(f, guess):
+    lo, hi = 0.5 * guess, 1.5 * guess
+    for _ in range(20):
+        if f(lo) < 0 < f(hi):
+            return lo, hi
+        if f(lo) >= 0:
+            lo, hi = lo / 2, lo
+        else:
+            lo, hi = hi, hi * 2
+    raise RuntimeError("could not bracket the critical frequency")
+
+
+def _critical_point(rod: Rod, rtol: float) -> CriticalPoint:
+    _check(rod)
+    from ._units import critical_frequency_theory
+
+    guess = critical_frequency_theory(
+        rod.n_bonds,
+        float(rod.bend_modulus) / rod.n_bonds,
+        float(rod.rotational_mobility),
+    )
+
+    def real_part(omega):
+        return growth_rate(rod, omega)[0]
+
+    lo, hi = _bracket(real_part, guess)
+    tol = rtol * guess
+    omega_c = scipy.optimize.brentq(real_part, lo, hi, xtol=tol, rtol=4 * np.finfo(float).eps)
+    gamma, chi = growth_rate(rod, omega_c)
+    return CriticalPoint(omega_c=omega_c, chi_c=chi, tolerance=tol, residual=gamma)
+
+
+@eqx.filter_custom_jvp
+def _omega_c(rod, *, rtol):
+    return jnp.asarray(_critical_point(rod, rtol).omega_c)
+
+
+@_omega_c.def_jvp
+def _omega_c_jvp(primals, tangents, *, rtol):
+    # Implicit function theorem on Re lambda(omega, p) = 0, with the eigenvalue
+    # derivative d lambda = u^H dJ v / (u^H v) from the left and right eigenvectors.
+    (rod,) = primals
+    (rod_dot,) = tangents
+    omega_c = _critical_point(rod, rtol).omega_c
+    jac = np.asarray(stability_jacobian(_with_omega(rod, jnp.asarray(omega_c))))
+    ev, left, right = _eig_left_right(jac)
+    k = int(np.argmax(ev.real))
+    u, v = left[:, k], right[:, k]
+    norm = np.vdot(u, v)
+
+    def re_lambda(omega, r):
+        # u^H J v with J v by forward mode through the fixed point and the drift, so no
+        # reverse pass through a Jacobian is ever compiled.
+        r = _analysis_rod(_with_omega(r, omega))
+        y = twirling_fixed_point(r)
+        idx = _reduced_indices(r)
+
+        def drift(z):
+            return r.drift(0.0, y.at[idx].set(z))[idx]
+
+        _, jv_re = jax.jvp(drift, (y[idx],), (jnp.asarray(v.real),))
+        _, jv_im = jax.jvp(drift, (y[idx],), (jnp.asarray(v.imag),))
+        return jnp.real(jnp.vdot(jnp.asarray(u), jv_re + 1j * jv_im) / norm)
+
+    omega0 = jnp.asarray(omega_c)
+    _, d_omega = jax.jvp(lambda w: re_lambda(w, rod), (omega0,), (jnp.ones(()),))
+    rod_dot = jax.tree_util.tree_map(
+        lambda t, p: jnp.zeros_like(p) if t is None else t,
+        rod_dot,
+        rod,
+        is_leaf=lambda x: x is None,
+    )
+    _, d_param = jax.jvp(lambda r: re_lambda(omega0, r), (rod,), (rod_dot,))
+    return omega0, -d_param / d_omega
+
+
+def _eig_left_right(a):
+    ev, right = np.linalg.eig(a)
+    evl, left = np.linalg.eig(a.conj().T)
+    # pair left eigenvectors with the right ones: eigenvalues of A^H are conjugates
+    order = [int(np.argmin(np.abs(evl.conj() - e))) for e in ev]
+    return ev, left[:, order], right
+
+
+def critical_frequency(rod: Rod, rtol: float = 1e-10) -> CriticalPoint:
+    """omega_c of `rod` (its drive frequency is ignored): where the leading Hopf pair of
+    the twirling state crosses zero, by Brent's method to `rtol` relative to eq. (6).
+
+    `critical_frequency_value(rod)` is the differentiable form (`jax.grad` with respect
+    to any array field of `rod`, e.g. the twist modulus), not jittable.
+    """
+    return _critical_point(rod, rtol)
+
+
+def critical_frequency_value(rod: Rod, rtol: float = 1e-10) -> Float[Array, ""]:
+    """omega_c as a JAX scalar, differentiable with respect to the rod's parameters."""
+    return _omega_c(rod, rtol=rtol)
