@@ -194,7 +194,7 @@ def _omega_c_jvp(primals, tangents, *, rtol):
 
         _, jv_re = jax.jvp(drift, (y[idx],), (jnp.asarray(v.real),))
         _, jv_im = jax.jvp(drift, (y[idx],), (jnp.asarray(v.imag),))
-        return jnp.real(jnp.vdot(jnp.asarray(u), jv_re + 1j * jv_im) / norm)
+        return jnp.real(jnp.vdot(jnp.asarray(u), jax.lax.complex(jv_re, jv_im)) / norm)
 
     omega0 = jnp.asarray(omega_c)
     _, d_omega = jax.jvp(lambda w: re_lambda(w, rod), (omega0,), (jnp.ones(()),))
