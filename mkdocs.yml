@@ -65,6 +65,9 @@ nav:
   - Units: units.md
   - Which solver for which run: solvers.md
   - Running from the command line: running.md
+  - Studies:
+      - "Fig. 1(a-d): time evolution": studies/fig1.md
+      - Linear stability and omega_c: studies/stability.md
   - API:
       - Rod and parameters: api/rod.md
       - Frames and energy: api/frames.md
@@ -74,3 +77,4 @@ nav:
       - Solvers: api/solvers.md
       - Observables: api/observables.md
       - Results files and runs: api/io.md
+      - Linear stability: api/stability.md

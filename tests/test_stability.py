@@ -78,6 +78,8 @@ def test_critical_frequency_gradient_matches_finite_differences():
 
 
 def test_stability_refuses_unsupported_setups():
-    rod, _ = _rod(6)
+    params = rs.ReducedParameters.from_omega_ratio(6, 1e3, 1.0)
     with pytest.raises(ValueError, match="base"):
-        rs.critical_frequency(eqx.tree_at(lambda m: m.base, rod, "axial"))
+        rs.critical_frequency(rs.Rod.from_reduced(params, base="axial"))
+    with pytest.raises(ValueError, match="intrinsic_strain"):
+        rs.critical_frequency(rs.Rod.from_reduced(params, intrinsic_strain=(0.1, 0.0, 0.0)))

@@ -1,0 +1,75 @@
+"""Fig. 1(a-d): time evolution of a rotating filament at omega/omega_c = 1.2, T = 0.
+
+A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager) starts straight with a small
+kick (a circular arc of bending angle 0.02 rad) and is spun at omega = 1.2 omega_c
+(eq. 6). The end-point radius R grows exponentially, the filament folds over, and it
+settles into the steady overwhirling state: chi jumps up, the base torque M drops a little.
+
+    python studies/fig1_time_evolution.py            # full: N = 30, t = 0 ... 10 tau0
+    python studies/fig1_time_evolution.py --quick    # N = 10, t = 0 ... 1 tau0 (tests)
+
+Writes fig1_time_evolution.png, .nc (the results file) and .json (summary) to --out.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+import rodsde as rs
+
+
+def run(quick: bool, out: str) -> dict:
+    n, t_end, chunks = (10, 1.0, 4) if quick else (30, 10.0, 10)
+    params = rs.ReducedParameters.from_omega_ratio(n, 1e3, 1.2)
+    rod = rs.Rod.from_reduced(params)
+    y0 = rs.arc(rod, 0.02)
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, "fig1_time_evolution.nc")
+    wall = time.perf_counter()
+    ds = rs.simulate(
+        rod, y0, rs.RunConfig(t_end=t_end, chunks=chunks, saves_per_chunk=50), path,
+        attrs=dict(reduced=params.as_dict(), study="fig1_time_evolution"),
+    )
+    wall = time.perf_counter() - wall
+    t = ds["time"].values
+    radius = ds["end_radius"].values / n
+    chi = ds["chi"].values
+    torque = ds["base_torque"].values
+    # Exponential growth phase: fit log R while 0.02 < R/L < 0.2.
+    growing = (radius > 0.02) & (radius < 0.2) & (t < t[np.argmax(radius)])
+    gamma = float(np.polyfit(t[growing], np.log(radius[growing]), 1)[0])
+    chi_growth = float(np.median(chi[growing]))
+    tail = slice(len(t) - len(t) // 10, None)
+    summary = dict(
+        n_bonds=n,
+        omega=params.omega,
+        omega_c=params.omega_c,
+        growth_rate=gamma,
+        chi_during_growth=chi_growth,
+        chi_final=float(np.mean(chi[tail])),
+        torque_twirling=float(n * params.omega / 3.0),
+        torque_final=float(np.mean(torque[tail])),
+        extension_final=float(ds["extension"].values[-1]),
+        max_end_radius_over_length=float(radius.max()),
+        state=rs.classify(float(ds["extension"].values[-1]), float(radius[-1])),
+        wall_time_s=wall,
+    )
+    with open(os.path.join(out, "fig1_time_evolution.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    rs.plot_run(ds, os.path.join(out, "fig1_time_evolution.png"), omega_c=params.omega_c)
+    return summary
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
+    args = parser.parse_args(argv)
+    summary = run(args.quick, args.out)
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""omega_c / omega_theory against N, with and without hydrodynamics.
+
+omega_c is where the leading Hopf pair of the twirling state crosses zero (linear
+stability, `rodsde.critical_frequency`); omega_theory is eq. (6), 8.9 mu_r A / L^2 with the
+rotational mobility per length and L = N a. Slender-body theory is the limit of a thin
+filament, so the ratio should approach 1 as N = L/a grows.
+
+    python studies/omega_c_convergence.py            # N = 10 ... 80
+    python studies/omega_c_convergence.py --quick    # N = 6, 10 (tests)
+
+Writes omega_c_convergence.png and .json to --out.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import matplotlib
+
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import rodsde as rs
+
+
+def run(quick: bool, out: str) -> dict:
+    sizes = [6, 10] if quick else [10, 15, 20, 30, 40, 60, 80]
+    rows = []
+    wall = time.perf_counter()
+    for hydro in (True, False):
+        for n in sizes:
+            params = rs.ReducedParameters.from_omega_ratio(n, 1e3, 1.0)
+            rod = rs.Rod.from_reduced(params, hydrodynamics=hydro)
+            cp = rs.critical_frequency(rod)
+            rows.append(
+                dict(
+                    n_bonds=n,
+                    hydrodynamics=hydro,
+                    omega_c=cp.omega_c,
+                    omega_theory=params.omega_c,
+                    ratio=cp.omega_c / params.omega_c,
+                    chi_c=cp.chi_c,
+                )
+            )
+            print(rows[-1], flush=True)
+    wall = time.perf_counter() - wall
+    os.makedirs(out, exist_ok=True)
+    result = dict(rows=rows, wall_time_s=wall)
+    with open(os.path.join(out, "omega_c_convergence.json"), "w") as f:
+        json.dump(result, f, indent=2)
+    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    for hydro, style in ((True, "o-"), (False, "s--")):
+        sel = [r for r in rows if r["hydrodynamics"] == hydro]
+        ax.plot([r["n_bonds"] for r in sel], [r["ratio"] for r in sel], style,
+                label="Rotne-Prager" if hydro else "free draining")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set(xlabel="N = L / a", ylabel=r"$\omega_c / (8.9\, \mu_r A / L^2)$", xscale="log")
+    ax.legend()
+    fig.savefig(os.path.join(out, "omega_c_convergence.png"), dpi=130)
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
+    args = parser.parse_args(argv)
+    run(args.quick, args.out)
+
+
+if __name__ == "__main__":
+    main()

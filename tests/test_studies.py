@@ -1,0 +1,38 @@
+"""The studies' quick modes, asserting the physics each one shows."""
+
+import importlib.util
+import pathlib
+
+import numpy as np
+
+
+STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_fig1_time_evolution_quick(tmp_path):
+    s = _load("fig1_time_evolution").run(quick=True, out=str(tmp_path))
+    # exponential growth, then the fold: the end swings back towards the base, the
+    # crankshaft frequency jumps up and the base torque drops below its twirling value
+    assert s["growth_rate"] > 0
+    assert s["max_end_radius_over_length"] > 0.3
+    assert s["extension_final"] < 0.5 and s["state"] == "overwhirling"
+    assert s["chi_final"] > 3 * s["chi_during_growth"]
+    assert s["torque_final"] < 0.99 * s["torque_twirling"]
+    assert (tmp_path / "fig1_time_evolution.png").exists()
+
+
+def test_omega_c_convergence_quick(tmp_path):
+    rows = _load("omega_c_convergence").run(quick=True, out=str(tmp_path))["rows"]
+    for hydro in (True, False):
+        ratios = [r["ratio"] for r in rows if r["hydrodynamics"] == hydro]
+        assert all(np.isfinite(ratios))
+    # with hydrodynamics the bead model approaches eq. (6) as N grows
+    hydro = [r["ratio"] for r in rows if r["hydrodynamics"]]
+    assert abs(hydro[-1] - 1) < abs(hydro[0] - 1)
