@@ -1,6 +1,7 @@
 """Chunked, resumable simulations that stream into a results file."""
 
 import dataclasses
+import json
 import math
 import os
 import time
@@ -218,8 +219,6 @@ def simulate(
 
 
 def json_equal(a: dict, b: dict) -> bool:
-    import json
-
     return json.loads(json.dumps(a, sort_keys=True, default=str)) == json.loads(
         json.dumps(b, sort_keys=True, default=str)
     )

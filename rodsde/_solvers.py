@@ -9,7 +9,6 @@ from collections.abc import Callable
 from typing import ClassVar
 
 import diffrax as dfx
-from diffrax._local_interpolation import LocalLinearInterpolation
 
 from ._rod import Rod
 
@@ -51,7 +50,9 @@ class GeometricEulerMaruyama(dfx.AbstractItoSolver):
     """
 
     term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
-    interpolation_cls: ClassVar[Callable[..., LocalLinearInterpolation]] = LocalLinearInterpolation
+    interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
+        dfx.LocalLinearInterpolation
+    )
 
     def order(self, terms):
         return 1

@@ -4,6 +4,8 @@ A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager) starts straight with 
 kick (a circular arc of bending angle 0.02 rad) and is spun at omega = 1.2 omega_c
 (eq. 6). The end-point radius R grows exponentially, the filament folds over, and it
 settles into the steady overwhirling state: chi jumps up, the base torque M drops a little.
+The growth rate and crankshaft frequency of the exponential phase are compared with the
+leading eigenvalue of the linearised dynamics (`rodsde.growth_rate`).
 
     python studies/fig1_time_evolution.py            # full: N = 30, t = 0 ... 10 tau0
     python studies/fig1_time_evolution.py --quick    # N = 10, t = 0 ... 1 tau0 (tests)
@@ -17,6 +19,7 @@ import os
 import time
 
 import numpy as np
+
 import rodsde as rs
 
 
@@ -29,7 +32,10 @@ def run(quick: bool, out: str) -> dict:
     path = os.path.join(out, "fig1_time_evolution.nc")
     wall = time.perf_counter()
     ds = rs.simulate(
-        rod, y0, rs.RunConfig(t_end=t_end, chunks=chunks, saves_per_chunk=50), path,
+        rod,
+        y0,
+        rs.RunConfig(t_end=t_end, chunks=chunks, saves_per_chunk=50),
+        path,
         attrs=dict(reduced=params.as_dict(), study="fig1_time_evolution"),
     )
     wall = time.perf_counter() - wall
@@ -42,12 +48,16 @@ def run(quick: bool, out: str) -> dict:
     gamma = float(np.polyfit(t[growing], np.log(radius[growing]), 1)[0])
     chi_growth = float(np.median(chi[growing]))
     tail = slice(len(t) - len(t) // 10, None)
+    # The same rate from the linearisation about the twirling state.
+    gamma_linear, chi_linear = rs.growth_rate(rod, params.omega)
     summary = dict(
         n_bonds=n,
         omega=params.omega,
         omega_c=params.omega_c,
         growth_rate=gamma,
         chi_during_growth=chi_growth,
+        growth_rate_linear=gamma_linear,
+        chi_linear=chi_linear,
         chi_final=float(np.mean(chi[tail])),
         torque_twirling=float(n * params.omega / 3.0),
         torque_final=float(np.mean(torque[tail])),

@@ -21,6 +21,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+
 import rodsde as rs
 
 
@@ -52,8 +53,12 @@ def run(quick: bool, out: str) -> dict:
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
     for hydro, style in ((True, "o-"), (False, "s--")):
         sel = [r for r in rows if r["hydrodynamics"] == hydro]
-        ax.plot([r["n_bonds"] for r in sel], [r["ratio"] for r in sel], style,
-                label="Rotne-Prager" if hydro else "free draining")
+        ax.plot(
+            [r["n_bonds"] for r in sel],
+            [r["ratio"] for r in sel],
+            style,
+            label="Rotne-Prager" if hydro else "free draining",
+        )
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set(xlabel="N = L / a", ylabel=r"$\omega_c / (8.9\, \mu_r A / L^2)$", xscale="log")
     ax.legend()

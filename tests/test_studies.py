@@ -21,6 +21,9 @@ def test_fig1_time_evolution_quick(tmp_path):
     # exponential growth, then the fold: the end swings back towards the base, the
     # crankshaft frequency jumps up and the base torque drops below its twirling value
     assert s["growth_rate"] > 0
+    # the nonlinear run's exponential phase is the linear instability: same Gamma, chi
+    assert abs(s["growth_rate"] / s["growth_rate_linear"] - 1) < 0.02
+    assert abs(s["chi_during_growth"] / s["chi_linear"] - 1) < 0.02
     assert s["max_end_radius_over_length"] > 0.3
     assert s["extension_final"] < 0.5 and s["state"] == "overwhirling"
     assert s["chi_final"] > 3 * s["chi_during_growth"]
