@@ -68,6 +68,7 @@ nav:
   - Studies:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
+      - "Fig. 2(a): growth rate": studies/fig2a.md
   - API:
       - Rod and parameters: api/rod.md
       - Frames and energy: api/frames.md

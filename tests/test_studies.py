@@ -39,3 +39,18 @@ def test_omega_c_convergence_quick(tmp_path):
     # with hydrodynamics the bead model approaches eq. (6) as N grows
     hydro = [r["ratio"] for r in rows if r["hydrodynamics"]]
     assert abs(hydro[-1] - 1) < abs(hydro[0] - 1)
+
+
+def test_fig2a_growth_rate_quick(tmp_path):
+    (rod,) = _load("fig2a_growth_rate").run(quick=True, out=str(tmp_path))["rods"]
+    for run in rod["runs"]:
+        # the exponential phase of the nonlinear run is the linear instability
+        assert run["fit_points"] >= 10
+        assert abs(run["gamma"] / run["gamma_linear"] - 1) < 0.03
+        assert abs(run["chi"] / run["chi_linear"] - 1) < 0.03
+    # Gamma/chi grows linearly with eps near onset (the paper's Gamma/chi ~ eps)
+    eps = np.asarray(rod["curve_eps"])
+    ratio = np.asarray(rod["curve_gamma_over_chi"])
+    small = eps < 0.05
+    slope, intercept = np.polyfit(eps[small], ratio[small], 1)
+    assert slope > 0 and abs(intercept) < 0.02 * slope * 0.05

@@ -1,0 +1,123 @@
+"""Fig. 2(a): growth rate over crankshaft frequency, Gamma/chi, against supercriticality.
+
+For each rod (N, L_p/L), eps = (omega - omega_c)/omega_c is measured from the rod's own
+linear-stability omega_c (`rodsde.critical_frequency`). Nonlinear zero-temperature runs
+start from the twirling state with a small kick (arc of 0.01 rad, R/L ~ 0.5 %); Gamma is
+the slope of log R and chi the median crankshaft frequency while 0.01 < R/L < 0.1. The
+curves are the leading eigenvalue Gamma + i chi of the linearised dynamics. At T = 0 the
+stiffness only sets the time scale, so Gamma/chi against eps is the same for every L_p/L.
+
+    python studies/fig2a_growth_rate.py            # N = 20, 30; L_p/L = 1e3, 1e2
+    python studies/fig2a_growth_rate.py --quick    # N = 10, two eps (tests)
+
+Writes fig2a_growth_rate.png and .json to --out.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import equinox as eqx
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
+
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+import rodsde as rs
+
+
+def measure(rod, omega, gamma_guess, n_save=80):
+    """Gamma and chi of R(t) in the exponential phase of a nonlinear run."""
+    rod = eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(omega))
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.01), omega=omega)
+    t_end = 4.5 / gamma_guess
+    ts = jnp.linspace(0.0, t_end, n_save)
+    sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-7, atol=1e-7)
+    obs = rs.observables(rod, sol.ts, sol.ys)
+    radius = obs["end_radius"] / rod.n_bonds
+    t = np.asarray(sol.ts)
+    window = (radius > 0.01) & (radius < 0.1) & (t > 0.3 * t_end / 4.5)
+    gamma = float(np.polyfit(t[window], np.log(radius[window]), 1)[0])
+    chi = float(np.median(obs["chi"][window]))
+    return gamma, chi, int(window.sum()), int(sol.num_steps)
+
+
+def run(quick: bool, out: str) -> dict:
+    if quick:
+        rods, eps_runs = [(10, 1e3)], [0.05, 0.2]
+    else:
+        rods, eps_runs = [(20, 1e3), (30, 1e3), (30, 1e2)], [0.03, 0.05, 0.1, 0.2, 0.3, 0.5]
+    eps_curve = np.linspace(0.005, 0.6, 40)
+    results = []
+    wall = time.perf_counter()
+    for n, ratio in rods:
+        params = rs.ReducedParameters.from_omega_ratio(n, ratio, 1.0)
+        rod = rs.Rod.from_reduced(params)
+        omega_c = rs.critical_frequency(rod).omega_c
+        curve = [rs.growth_rate(rod, omega_c * (1 + e)) for e in eps_curve]
+        runs = []
+        for e in eps_runs:
+            g_lin, c_lin = rs.growth_rate(rod, omega_c * (1 + e))
+            g, c, points, steps = measure(rod, omega_c * (1 + e), g_lin)
+            runs.append(
+                dict(
+                    eps=e,
+                    gamma=g,
+                    chi=c,
+                    gamma_linear=g_lin,
+                    chi_linear=c_lin,
+                    fit_points=points,
+                    steps=steps,
+                )
+            )
+            print(n, ratio, runs[-1], flush=True)
+        results.append(
+            dict(
+                n_bonds=n,
+                persistence_ratio=ratio,
+                omega_c=omega_c,
+                curve_eps=eps_curve.tolist(),
+                curve_gamma_over_chi=[g / c for g, c in curve],
+                runs=runs,
+            )
+        )
+    wall = time.perf_counter() - wall
+    os.makedirs(out, exist_ok=True)
+    result = dict(rods=results, wall_time_s=wall)
+    with open(os.path.join(out, "fig2a_growth_rate.json"), "w") as f:
+        json.dump(result, f, indent=2)
+    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    markers = iter("osD^v")
+    for r in results:
+        label = f"N = {r['n_bonds']}, $L_p/L$ = {r['persistence_ratio']:g}"
+        (line,) = ax.plot(r["curve_eps"], r["curve_gamma_over_chi"], "-", lw=1)
+        ax.plot(
+            [x["eps"] for x in r["runs"]],
+            [x["gamma"] / x["chi"] for x in r["runs"]],
+            next(markers),
+            color=line.get_color(),
+            mfc="none",
+            label=label,
+        )
+    ax.set(xlabel=r"$\varepsilon = (\omega - \omega_c)/\omega_c$", ylabel=r"$\Gamma / \chi$")
+    ax.legend(
+        title="nonlinear runs (symbols), linear stability (lines)", fontsize=8, title_fontsize=8
+    )
+    fig.savefig(os.path.join(out, "fig2a_growth_rate.png"), dpi=130)
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
+    args = parser.parse_args(argv)
+    run(args.quick, args.out)
+
+
+if __name__ == "__main__":
+    main()
