@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 
-__all__ = ["AbstractMobility", "RotnePrager", "FreeDraining", "rotne_prager"]
+__all__ = ["AbstractMobility", "RotnePrager", "FreeDraining", "rotne_prager", "rotne_prager_pair"]
 
 
 def _rpy_scalars(dr: Float[Array, "*batch 3"]):
@@ -27,6 +27,12 @@ def _rpy_scalars(dr: Float[Array, "*batch 3"]):
     iso = jnp.where(far, 3 / (8 * r_far) * (1 + 1 / (6 * r_far**2)), 1 - 9 * r_near / 16)
     aniso = jnp.where(far, 3 / (8 * r_far) * (1 - 1 / (2 * r_far**2)), 3 * r_near / 16)
     return iso, aniso, rhat
+
+
+def rotne_prager_pair(dr: Float[Array, "3"]) -> Float[Array, "3 3"]:
+    """The Rotne-Prager-Yamakawa tensor mu(r_i - r_j) of one pair (units mu0)."""
+    iso, aniso, rhat = _rpy_scalars(dr)
+    return iso * jnp.eye(3, dtype=dr.dtype) + aniso * jnp.outer(rhat, rhat)
 
 
 def rotne_prager(positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
@@ -65,7 +71,7 @@ class AbstractMobility(eqx.Module):
 
     def columns(
         self, positions: Float[Array, "beads 3"], beads: tuple[int, ...]
-    ) -> Float[Array, "3*beads 3*k"]:
+    ) -> Float[Array, "3*beads cols"]:
         """The columns of the mobility belonging to `beads`."""
         cols = [3 * b + a for b in beads for a in range(3)]
         return self(positions)[:, cols]

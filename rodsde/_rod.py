@@ -34,7 +34,7 @@ from ._frames import (
     tangents,
     TransportFrame,
 )
-from ._mobility import AbstractMobility, FreeDraining, RotnePrager
+from ._mobility import AbstractMobility, FreeDraining, rotne_prager_pair, RotnePrager
 from ._protocols import AbstractDrive, ConstantDrive
 from ._units import ReducedParameters
 
@@ -397,19 +397,53 @@ class Rod(eqx.Module):
             return self.mobility.columns(x.reshape(-1, 3), (0, 1))[:, c]
 
         h = columns(flat)
-        jac = jax.jacfwd(columns)(flat)  # (i, a, j) = d H_ia / d x_j
         free = jnp.ones(n3, y.dtype).at[c].set(0.0)
         w = jnp.linalg.inv(h[c])
         hw = h @ w
+        # d H_ia / d x_j is sparse: row i (bead >= 3) depends on its own bead and on the
+        # base beads 1, 2 (coordinates 0..5); rows of the base beads on those alone.
+        base = np.arange(6)
+        jac_base = jax.jacfwd(lambda xb: columns(flat.at[base].set(xb)))(flat[base])
+        own = self._own_column_jacobian(r)  # (beads-2, alpha, a, gamma) or None
+        fb = free[base]
         # sum over held j of d_j mu_ij = -(sum over free j), mu_ij = H_ij for j in c.
-        held_div = jnp.einsum("iaa->i", jac[:, :, c])
-        b1 = jnp.einsum("iaj,ja,j->i", jac, hw, free)
-        # d_j W = -W (d_j H_c) W
-        dw_h = jnp.einsum("ab,bdj,de,je,j->a", w, jac[c], w, h, free)
+        held_div = jac_base[:, np.arange(c.size), c]
+        held_div = jnp.sum(held_div, axis=-1)
+        b1 = jnp.einsum("iaj,ja,j->i", jac_base, hw[base], fb)
+        # d_j W = -W (d_j H_c) W, and rows c belong to the base beads
+        dw_h = jnp.einsum("ab,bdj,de,je,j->a", w, jac_base[c], w, h[base], fb)
         b2 = -h @ dw_h
-        b3 = hw @ jnp.einsum("jbj,j->b", jac, free)
+        b3_sum = jnp.einsum("jbj,j->b", jac_base[base], fb)
+        if own is not None:
+            hw_own = hw[6:].reshape(-1, 3, c.size)
+            b1 = b1.at[6:].add(jnp.einsum("ixag,iga->ix", own, hw_own).reshape(-1))
+            b3_sum = b3_sum + jnp.einsum("igbg->b", own)
+        b3 = hw @ b3_sum
         div = (-held_div - b1 - b2 - b3) * free
         return jnp.zeros(self.state_size, y.dtype).at[:n3].set(self.temperature * div)
+
+    def _own_column_jacobian(self, positions):
+        """d H_(i alpha), a / d r_(i gamma) for the beads i >= 3, where H = mu_:c: the
+        derivative of the pair tensors mu(r_i - r_b) coupling bead i to the base."""
+        c = self.constrained
+        if isinstance(self.mobility, FreeDraining):
+            return jnp.zeros((self.n_beads - 2, 3, c.size, 3), positions.dtype)
+        if not isinstance(self.mobility, RotnePrager):
+            return self._own_column_jacobian_generic(positions)
+        grad_pair = jax.vmap(jax.jacfwd(rotne_prager_pair))
+        blocks = [grad_pair(positions[2:] - positions[b]) for b in (0, 1)]
+        # column a is held coordinate c_a = 3 b_a + beta_a
+        return jnp.stack([blocks[k // 3][:, :, k % 3, :] for k in c], axis=2)
+
+    def _own_column_jacobian_generic(self, positions):
+        c = self.constrained
+
+        def rows(x, i):
+            return self.mobility.columns(positions.at[i].set(x), (0, 1))[3 * i : 3 * i + 3][:, c]
+
+        return jnp.stack(
+            [jax.jacfwd(rows)(positions[i], i) for i in range(2, self.n_beads)], axis=0
+        )
 
     def kinematic_twist(
         self, r_old: Float[Array, "beads 3"], r_new: Float[Array, "beads 3"]

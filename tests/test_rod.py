@@ -122,3 +122,20 @@ def test_bad_parameters_are_refused():
         rs.Rod(n_bonds=5, bend_modulus=1.0, twist_modulus=1.0, drive=float("nan"))
     with pytest.raises(ValueError, match="base"):
         rs.Rod(n_bonds=5, bend_modulus=1.0, twist_modulus=1.0, base="glued")
+
+
+class _MatrixOnlyRotnePrager(rs.AbstractMobility):
+    """Rotne-Prager through the generic AbstractMobility code paths only."""
+
+    def __call__(self, positions):
+        return rs.rotne_prager(positions)
+
+
+@pytest.mark.parametrize("base", ["clamped", "axial"])
+def test_ito_drift_generic_mobility_path(getkey, base):
+    rod = random_rod(5, base=base, temperature=1.0)
+    generic = random_rod(5, base=base, temperature=1.0, mobility=_MatrixOnlyRotnePrager())
+    r, theta = random_configuration(rod, getkey())
+    y = rod.pack(r, theta)
+    np.testing.assert_allclose(generic.ito_drift(y), rod.ito_drift(y), atol=1e-14)
+    np.testing.assert_allclose(generic.drift(0.0, y), rod.drift(0.0, y), rtol=1e-12, atol=1e-12)
