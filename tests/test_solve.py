@@ -1,0 +1,24 @@
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rodsde as rs
+
+
+def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
+    # At omega = 0.9 omega_c a bent rod returns to twirling; once the fast modes have
+    # relaxed, R decays at the rate of the leading eigenvalue of the linearisation.
+    params = rs.ReducedParameters.from_omega_ratio(10, 1e3, 1.0)
+    rod = rs.Rod.from_reduced(params)
+    omega_c = rs.critical_frequency(rod).omega_c
+    gamma, _ = rs.growth_rate(rod, 0.9 * omega_c)
+    assert gamma < 0
+    rod = rs.Rod.from_reduced(rs.ReducedParameters(10, 1e3, omega=0.9 * omega_c))
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.05))
+    ts = jnp.linspace(0.0, 6.0 / abs(gamma), 61)
+    sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-8, atol=1e-10)
+    radius = np.asarray(rs.observables(rod, sol.ts, sol.ys)["end_radius"])
+    assert radius[-1] < 0.01 * radius[0]
+    late = slice(20, None)
+    rate = np.polyfit(np.asarray(sol.ts)[late], np.log(radius[late]), 1)[0]
+    assert rate == pytest.approx(gamma, rel=0.03)
