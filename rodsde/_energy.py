@@ -56,6 +56,16 @@ def bend_strains(
     return jnp.stack(sides, axis=1)
 
 
+def twist_strains(
+    theta: Float[Array, " bonds"],
+    t: Float[Array, "bonds 3"],
+    n: Float[Array, "bonds 3"],
+    frame: AbstractFrame,
+) -> Float[Array, " vertices"]:
+    """Omega_3 = (theta_i - theta_{i-1} + reference twist) / a at the interior beads."""
+    return theta[1:] - theta[:-1] + frame.reference_twist(t, n)
+
+
 def strains(
     positions: Float[Array, "beads 3"],
     theta: Float[Array, " bonds"],
@@ -70,8 +80,7 @@ def strains(
     t = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
     n = frame.normals(t)
     d1, d2 = material_frames(t, n, theta)
-    twist = theta[1:] - theta[:-1] + frame.reference_twist(t, n)
-    return Strains(bend=bend_strains(t, d1, d2), twist=twist)
+    return Strains(bend=bend_strains(t, d1, d2), twist=twist_strains(theta, t, n, frame))
 
 
 def bend_energy(bend: Float[Array, "vertices 2 2"], bend_modulus, intrinsic_strain):

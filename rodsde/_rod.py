@@ -25,6 +25,7 @@ from ._energy import (
     strains,
     stretch_energy,
     twist_energy,
+    twist_strains,
 )
 from ._frames import (
     AbstractFrame,
@@ -250,7 +251,7 @@ class Rod(eqx.Module):
         t = tangents(positions)
         n = self.frame.normals(t)
         d1, d2 = material_frames(t, n, theta)
-        twist = theta[1:] - theta[:-1] + self.frame.reference_twist(t, n)
+        twist = twist_strains(theta, t, n, self.frame)
 
         def relative_twist(tt, e1):
             return signed_angle(parallel_transport(tt[:-1], tt[1:], e1[:-1]), e1[1:], tt[1:])

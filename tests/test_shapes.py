@@ -18,15 +18,13 @@ def test_arc_lies_on_circle_with_clamped_first_bond():
     assert total == pytest.approx(alpha, rel=1e-12)
     # all beads equidistant from the circle's centre
     rho = 1 / (2 * np.sin(alpha / (2 * 11)))
-    centre = (r[1] + r[2]) / 2 + jnp.array([0, 0, 0.0])
-    # the centre lies on the bisector normals; find it from three beads
+    # the centre of the circle through three of the beads
     a, b, c = np.asarray(r[1]), np.asarray(r[5]), np.asarray(r[9])
     mat = np.array([b - a, c - a])[:, :2] * 2
     rhs = np.array([b @ b - a @ a, c @ c - a @ a])
     centre = np.linalg.solve(mat, rhs)
     dist = np.linalg.norm(np.asarray(r[1:])[:, :2] - centre, axis=-1)
     np.testing.assert_allclose(dist, rho, rtol=1e-10)
-    del centre
 
 
 def test_from_configuration_validates():
