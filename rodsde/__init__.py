@@ -24,6 +24,7 @@ from ._frames import (
     TransportFrame as TransportFrame,
 )
 from ._io import open_results as open_results, ResultsFile as ResultsFile
+from ._jacobian import force_jacobian as force_jacobian, stiff_jacobian as stiff_jacobian
 from ._mobility import (
     AbstractMobility as AbstractMobility,
     FreeDraining as FreeDraining,
@@ -65,7 +66,10 @@ from ._solve import (
     solve_thermal as solve_thermal,
     stiffness as stiffness,
 )
-from ._solvers import GeometricEulerMaruyama as GeometricEulerMaruyama
+from ._solvers import (
+    GeometricEulerMaruyama as GeometricEulerMaruyama,
+    LinearlyImplicitEulerMaruyama as LinearlyImplicitEulerMaruyama,
+)
 from ._stability import (
     critical_frequency as critical_frequency,
     critical_frequency_value as critical_frequency_value,

@@ -9,11 +9,15 @@ from collections.abc import Callable
 from typing import ClassVar
 
 import diffrax as dfx
+import equinox as eqx
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
 
+from ._jacobian import stiff_jacobian
 from ._rod import Rod
 
 
-__all__ = ["GeometricEulerMaruyama"]
+__all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama"]
 
 
 def _geometric_increment(rod: Rod, t0, t1, y0, dw):
@@ -68,6 +72,63 @@ class GeometricEulerMaruyama(dfx.AbstractItoSolver):
         rod = args
         dw = terms.terms[1].contr(t0, t1)
         y1 = _geometric_increment(rod, t0, t1, y0, dw)
+        return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)
+
+
+def _iteration_matrix(rod: Rod, t, y, h, dense: bool):
+    """LU factors of I - h J, with J the stiff part of the drift Jacobian."""
+    jac = stiff_jacobian(rod, t, y, dense=dense)
+    return jsl.lu_factor(jnp.eye(y.size, dtype=y.dtype) - h * jac)
+
+
+class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
+    """Drift-implicit Euler-Maruyama, linearised: the stiff modes are stable at any step.
+
+    y1 = y0 + (I - dt J)^-1 D, where D is the increment of `GeometricEulerMaruyama`
+    (drift, Ito drift, noise and the geometric twist update) and J the stiff part of
+    the drift Jacobian at y0 (`rodsde.stiff_jacobian`: mobility times the banded force
+    Jacobian, from 20 JVPs). This is one Newton step of drift-implicit Euler-Maruyama:
+    strong order 1/2 and weak order 1 like Euler-Maruyama, but a mode of rate lambda is
+    multiplied by 1/(1 + lambda dt) per step instead of (1 - lambda dt), so the step is
+    limited by accuracy on the slow modes, not by the fastest one.
+
+    What it gets wrong at large steps: a mode with lambda dt >> 1 relaxes in one step
+    and its stationary variance is reduced by 1/(1 + lambda dt / 2) (bond-length and
+    short-wavelength twist fluctuations are damped); modes with lambda dt << 1 (the
+    bending modes that set the end-point fluctuations, whirling and the transition) are
+    sampled correctly to O(lambda dt).
+
+    `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
+    energies that are not local along the chain (intrinsic curvature), where the
+    coloured J is an approximation (still consistent, since any J gives a consistent
+    scheme).
+    """
+
+    dense_jacobian: bool = eqx.field(static=True, default=False)
+    term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
+    interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
+        dfx.LocalLinearInterpolation
+    )
+
+    def order(self, terms):
+        return 1
+
+    def strong_order(self, terms):
+        return 0.5
+
+    def init(self, terms, t0, t1, y0, args):
+        return None
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        del solver_state, made_jump
+        rod = args
+        dw = terms.terms[1].contr(t0, t1)
+        explicit = _geometric_increment(rod, t0, t1, y0, dw) - y0
+        lu = _iteration_matrix(rod, t0, y0, t1 - t0, self.dense_jacobian)
+        y1 = y0 + jsl.lu_solve(lu, explicit)
         return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
 
     def func(self, terms, t0, y0, args):

@@ -22,3 +22,17 @@ def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
     late = slice(20, None)
     rate = np.polyfit(np.asarray(sol.ts)[late], np.log(radius[late]), 1)[0]
     assert rate == pytest.approx(gamma, rel=0.03)
+
+
+def test_rotating_frame_gives_the_lab_trajectory(getkey):
+    # The dynamics is invariant under rotations about the axis, so integrating in a
+    # frame turning at any rate and turning back reproduces the lab-frame solution.
+    from .helpers import random_configuration
+
+    rod = rs.Rod.from_reduced(rs.ReducedParameters.from_omega_ratio(8, 1e2, 1.2))
+    r, theta = random_configuration(rod, getkey(), alpha=1.0, noise=0.0)
+    y0 = rod.pack(r, theta)
+    ts = jnp.linspace(0.0, 0.05, 6)
+    lab = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9)
+    turning = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9, frame_rotation=40.0)
+    np.testing.assert_allclose(turning.ys, lab.ys, atol=1e-6)

@@ -1,0 +1,50 @@
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rodsde as rs
+
+from .helpers import random_configuration, random_rod
+
+
+@pytest.mark.parametrize("frame", [rs.TransportFrame(), rs.LabFrame()])
+@pytest.mark.parametrize("base", ["clamped", "axial"])
+def test_coloured_force_jacobian_is_exact_for_a_local_energy(frame, base, getkey):
+    # 20 coloured JVPs reproduce all 4N + 3 columns when no energy term reaches
+    # further than two beads: the compression loses nothing.
+    rod = random_rod(n_bonds=12, base=base, frame=frame)
+    r, theta = random_configuration(rod, getkey())
+    y = rod.pack(r, theta - rod.drive.phase(0.0))
+    coloured = rs.force_jacobian(rod, 0.0, y)
+    dense = rs.force_jacobian(rod, 0.0, y, dense=True)
+    scale = float(jnp.max(jnp.abs(dense)))
+    assert float(jnp.max(jnp.abs(coloured - dense))) < 1e-12 * scale
+
+
+def test_stiff_jacobian_holds_the_stiff_spectrum(getkey):
+    # What the cheap Jacobian leaves out, (d mu_eff / dr) F and the kinematic twist's
+    # dependence on the shape, scales with the forces; in a bent, twisted rod with
+    # bond lengths stretched by ~1e-3 (thermal at L_p/L = 1e3) it is slow: its
+    # spectral radius (~3e-3 of the stiffest rate here) is below 1e-2 of it, and the
+    # five stiffest eigenvalues agree to 0.5 %.
+    params = rs.ReducedParameters.from_omega_ratio(8, 1e3, 1.2)
+    rod = rs.Rod.from_reduced(params)
+    r, theta = random_configuration(rod, getkey(), alpha=1.0, noise=1e-3)
+    y = rod.pack(r, theta - rod.drive.phase(0.0))
+    cheap = np.asarray(rs.stiff_jacobian(rod, 0.0, y))
+    full = np.asarray(jax.jacfwd(lambda z: rod.drift(0.0, z))(y))
+    radius = np.abs(np.linalg.eigvals(full)).max()
+    assert np.abs(np.linalg.eigvals(full - cheap)).max() < 1e-2 * radius
+    top = lambda m: np.sort(np.abs(np.linalg.eigvals(m)))[-5:]  # noqa: E731
+    np.testing.assert_allclose(top(cheap), top(full), rtol=5e-3)
+
+
+def test_held_coordinates_and_driven_twist_have_zero_rows(getkey):
+    rod = random_rod(n_bonds=8)
+    r, theta = random_configuration(rod, getkey())
+    jac = rs.stiff_jacobian(rod, 0.0, rod.pack(r, theta))
+    held = np.r_[rod.constrained, 3 * rod.n_beads]
+    assert float(jnp.max(jnp.abs(jac[held]))) == 0.0
+    assert eqx.tree_equal(jac.shape, (rod.state_size, rod.state_size))
