@@ -69,6 +69,7 @@ nav:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
       - "Fig. 2(a): growth rate": studies/fig2a.md
+      - "SDE convergence orders": studies/sde_convergence.md
   - API:
       - Rod and parameters: api/rod.md
       - Frames and energy: api/frames.md
