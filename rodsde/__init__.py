@@ -51,6 +51,7 @@ from ._run import (
     ChunkReport as ChunkReport,
     RunConfig as RunConfig,
     simulate as simulate,
+    thermal_step as thermal_step,
 )
 from ._shapes import (
     arc as arc,

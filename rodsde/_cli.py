@@ -166,11 +166,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="frames saved per chunk (default 20)",
     )
     run.add_argument(
+        "--scheme",
+        choices=("explicit", "implicit"),
+        default="implicit",
+        help="thermal scheme: linearly implicit Euler-Maruyama, stable at any step "
+        "(default), or explicit Euler-Maruyama, capped by the stiffest mode",
+    )
+    run.add_argument(
         "--dt",
         type=_positive,
         default=None,
         metavar="DT",
-        help="thermal time step, tau0 (default half the stability limit)",
+        help="thermal time step, tau0 (default: implicit 1/max(omega, omega_c); "
+        "explicit half the stability limit)",
     )
     run.add_argument(
         "--rtol",
@@ -303,6 +311,7 @@ def _run(args) -> int:
         t_end=args.t_end,
         chunks=args.chunks,
         saves_per_chunk=args.saves_per_chunk,
+        scheme=args.scheme,
         dt=args.dt,
         seed=args.seed,
         rtol=args.rtol,

@@ -15,11 +15,19 @@ import xarray as xr
 
 from ._io import open_results, ResultsFile
 from ._observables import observables
+from ._protocols import ConstantDrive, StepDrive
 from ._rod import Rod
 from ._solve import max_stable_step, solve_deterministic, solve_thermal
+from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
+from ._units import critical_frequency_theory
 
 
-__all__ = ["RunConfig", "simulate", "ChunkReport"]
+__all__ = ["RunConfig", "simulate", "ChunkReport", "thermal_step", "SCHEMES"]
+
+SCHEMES = {
+    "explicit": GeometricEulerMaruyama,
+    "implicit": LinearlyImplicitEulerMaruyama,
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,8 +37,11 @@ class RunConfig:
     - `t_end`: final time, > 0.
     - `chunks`: the run is split into this many chunks, each appended to the file.
     - `saves_per_chunk`: frames saved per chunk.
-    - `dt`: thermal step; `None` picks `dt_safety` x the largest stable explicit step.
-    - `dt_safety`: fraction of the stability limit used when `dt` is `None`.
+    - `scheme`: thermal scheme, `"explicit"` (`GeometricEulerMaruyama`) or
+      `"implicit"` (`LinearlyImplicitEulerMaruyama`).
+    - `dt`: thermal step; `None` chooses it (see `thermal_step`), and the choice is
+      recorded in the results file.
+    - `dt_safety`: fraction of the step limit used when `dt` is `None`.
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     """
@@ -38,6 +49,7 @@ class RunConfig:
     t_end: float
     chunks: int = 10
     saves_per_chunk: int = 20
+    scheme: str = "explicit"
     dt: float | None = None
     dt_safety: float = 0.5
     seed: int = 0
@@ -53,6 +65,8 @@ class RunConfig:
             raise ValueError(
                 f"saves_per_chunk must be an integer >= 1, got {self.saves_per_chunk!r}."
             )
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
         if not 0 < self.dt_safety <= 1:
@@ -77,16 +91,54 @@ class ChunkReport:
     steps: int
 
 
-def _thermal_step(rod: Rod, y0, config: RunConfig) -> tuple[float, float]:
+def _drive_scale(rod: Rod) -> float:
+    """Largest |omega| the drive reaches (mu0 k_BT / a^2)."""
+    drive = rod.drive
+    if isinstance(drive, StepDrive):
+        return float(jnp.max(jnp.abs(drive.omegas)))
+    if isinstance(drive, ConstantDrive):
+        return abs(float(drive.omega))
+    return 0.0
+
+
+def thermal_step(
+    rod: Rod, y0, scheme: str = "explicit", dt: float | None = None, safety: float = 0.5
+) -> dict:
+    """Step size for a thermal run, and why (times in tau0).
+
+    - explicit: `safety` x the stability limit 2 / (spectral radius of the drift
+      Jacobian), `rodsde.max_stable_step`; a requested `dt` above the limit is refused.
+    - implicit: stable at any step, so the step is set by the slow dynamics that must
+      be resolved: 2 `safety` / max(|omega|, omega_c), i.e. at most one radian of drive
+      rotation per step with the default safety (the whirling rates chi and the growth
+      rates are 1e-3 ... 1e-1 of omega_c), and never below the explicit limit.
+
+    Returns a dict with `dt`, `dt_stability_limit`, `dt_over_limit` and `rule`.
+    """
     limit = max_stable_step(rod, y0)
-    if config.dt is None:
-        return config.dt_safety * limit, limit
-    if config.dt > limit:
-        raise ValueError(
-            f"dt = {config.dt:.3g} tau0 is above the explicit stability limit for these "
-            f"parameters; the largest stable step is {limit:.3g} tau0."
-        )
-    return config.dt, limit
+    if scheme == "explicit":
+        if dt is not None and dt > limit:
+            raise ValueError(
+                f"dt = {dt:.3g} tau0 is above the explicit stability limit for these "
+                f"parameters; the largest stable step is {limit:.3g} tau0 (or use "
+                f"scheme='implicit')."
+            )
+        rule = "given" if dt is not None else f"{safety:g} x explicit stability limit"
+        dt = safety * limit if dt is None else dt
+    elif scheme == "implicit":
+        if dt is None:
+            bend = float(rod.bend_modulus)
+            omega_c = critical_frequency_theory(
+                rod.n_bonds, bend / rod.n_bonds, float(rod.rotational_mobility)
+            )
+            scale = max(_drive_scale(rod), omega_c)
+            dt = max(2 * safety / scale, limit)
+            rule = f"{2 * safety:g} / max(|omega|, omega_c)"
+        else:
+            rule = "given"
+    else:
+        raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {scheme!r}.")
+    return dict(dt=dt, dt_stability_limit=limit, dt_over_limit=dt / limit, rule=rule)
 
 
 def simulate(
@@ -103,7 +155,7 @@ def simulate(
     results file at `path`, and return the file's contents as an `xarray.Dataset`.
 
     Zero temperature (`rod.temperature == 0`) uses the adaptive implicit solver, a
-    thermal rod the fixed-step `GeometricEulerMaruyama` with noise keyed on the step
+    thermal rod the fixed-step scheme `config.scheme` with noise keyed on the step
     index. With `resume=True` an existing file for the same parameters is continued
     from its last completed chunk; the continuation is the trajectory an uninterrupted
     run would have produced. If a chunk fails, the frames it reached are kept and a
@@ -125,16 +177,19 @@ def simulate(
         frame=type(rod.frame).__name__,
     )
     if thermal:
-        dt, limit = _thermal_step(rod, y0, config)
+        step = thermal_step(rod, y0, config.scheme, config.dt, config.dt_safety)
+        dt = step["dt"]
         # Whole steps per chunk, a multiple of the save interval, never above dt.
         steps_per_chunk = max(1, math.ceil(chunk_time / dt))
         save_every = max(1, steps_per_chunk // config.saves_per_chunk)
         steps_per_chunk = save_every * math.ceil(steps_per_chunk / save_every)
         dt = chunk_time / steps_per_chunk
         meta.update(
-            solver="GeometricEulerMaruyama",
+            solver=SCHEMES[config.scheme].__name__,
             dt=dt,
-            dt_stability_limit=limit,
+            dt_stability_limit=step["dt_stability_limit"],
+            dt_over_limit=dt / step["dt_stability_limit"],
+            dt_rule=step["rule"],
             save_every=save_every,
             seed=config.seed,
         )
@@ -171,6 +226,7 @@ def simulate(
                 jnp.asarray(dt),
                 key,
                 save_every=save_every,
+                solver=SCHEMES[config.scheme](),
             )
         else:
             ts = jnp.linspace(t0, t0 + chunk_time, config.saves_per_chunk + 1)

@@ -88,7 +88,6 @@ def default_ode_solver() -> dfx.AbstractSolver:
     return dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))
 
 
-@eqx.filter_jit
 def solve_deterministic(
     rod: Rod,
     y0: Float[Array, " state"],
@@ -123,8 +122,22 @@ def solve_deterministic(
       frame, and the solver's steps grow by an order of magnitude. Rods without
       intrinsic curvature only (the dynamics must be invariant under rotations about x).
     """
-    solver = default_ode_solver() if solver is None else solver
-    frame_rotation = jnp.asarray(frame_rotation, dtype=float)
+    # Numbers become arrays, so that new values reuse the compiled solve.
+    return _solve_deterministic(
+        rod,
+        jnp.asarray(y0, dtype=float),
+        jnp.asarray(ts, dtype=float),
+        rtol,
+        atol,
+        None if dt0 is None else jnp.asarray(dt0, dtype=float),
+        max_steps,
+        default_ode_solver() if solver is None else solver,
+        jnp.asarray(frame_rotation, dtype=float),
+    )
+
+
+@eqx.filter_jit
+def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_rotation):
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_implicit_drift),
         solver,

@@ -198,3 +198,24 @@ def test_cli_run_writes_results_summary_and_figure(tmp_path):
     ds = rs.open_results(out / "results.nc")
     assert np.all(np.isfinite(ds["positions"].values))
     assert ds.attrs["rodsde_version"] == rs.__version__
+
+
+def test_implicit_thermal_run_chooses_and_records_its_step(tmp_path):
+    # N = 30, L_p/L = 1e3 at omega = 0.5 omega_c: the implicit scheme's step is set by
+    # the slow dynamics, 1 / omega_c, about 400x the explicit stability limit.
+    params = rs.ReducedParameters.from_omega_ratio(30, 1e3, 0.5)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    config = rs.RunConfig(t_end=0.02, chunks=1, saves_per_chunk=2, scheme="implicit")
+    rs.simulate(rod, rs.twirling_state(rod), config, tmp_path / "run.nc")
+    with xr.open_dataset(tmp_path / "run.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["solver"] == "LinearlyImplicitEulerMaruyama"
+        assert ds.attrs["dt"] <= 1 / params.omega_c
+        assert ds.attrs["dt"] == pytest.approx(1 / params.omega_c, rel=0.05)
+        assert ds.attrs["dt_over_limit"] > 100
+        assert "omega_c" in ds.attrs["dt_rule"]
+        assert np.all(np.isfinite(ds["positions"].values))
+
+
+def test_unknown_scheme_is_refused():
+    with pytest.raises(ValueError, match="scheme must be one of"):
+        rs.RunConfig(t_end=1.0, scheme="rk4")

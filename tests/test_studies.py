@@ -54,3 +54,16 @@ def test_fig2a_growth_rate_quick(tmp_path):
     small = eps < 0.05
     slope, intercept = np.polyfit(eps[small], ratio[small], 1)
     assert slope > 0 and abs(intercept) < 0.02 * slope * 0.05
+
+
+def test_fig1g_stability_diagram_quick(tmp_path):
+    s = _load("fig1g_stability_diagram").run(quick=True, out=str(tmp_path), workers=1)
+    labels = s["labels"]  # [omega][alpha]: omega = (0.985, 1.015) omega_c, alpha = (0.1, 2.9)
+    assert all(r["decided"] for r in s["runs"])
+    # a nearly straight rod returns to twirling 1.5 % below the linear-stability
+    # omega_c and overwhirls 1.5 % above it: the separatrix ends within 1.5 % of omega_c
+    assert labels[0][0] == "twirling" and labels[1][0] == "overwhirling"
+    assert abs(s["separatrix_end_over_linear"] - 1) < 0.015
+    # below omega_c a strongly bent rod still overwhirls: the transition is subcritical
+    assert labels[0][1] == "overwhirling"
+    assert (tmp_path / "fig1g_stability_diagram.png").exists()

@@ -1,0 +1,261 @@
+"""Fig. 1(g): zero-temperature stability diagram in the (omega, alpha) plane.
+
+A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager) starts as a circular arc of
+total bending angle alpha with the stationary twirling twist profile, and is spun at
+omega. Each run is followed until its final state is certain:
+
+- twirling: the rod has straightened, R/L < 0.01 with extension > 0.99 (a stable fixed
+  point below omega_c, approached at the linear-stability rate);
+- overwhirling: the free end has folded back past the base plane (extension < 0) and
+  stays folded for two consecutive chunks.
+
+Runs that decide neither way within `t_max` are labelled by `rodsde.classify` on their
+last state and flagged. Once bent (R/L > 0.05) a run is integrated in the frame that
+turns with its crankshaft frequency, where the whirling rod is nearly at rest.
+
+At T = 0 the diagram does not depend on the stiffness: all rates scale with A, so
+times are counted in units of 1 / chi_c (the whirl frequency at onset).
+
+    python studies/fig1g_stability_diagram.py            # 20 x 12 grid, N = 30
+    python studies/fig1g_stability_diagram.py --quick    # N = 10, 2 x 2 grid at
+                                                         # 0.985, 1.015 omega_c (tests)
+
+Writes fig1g_stability_diagram.png and .json to --out.
+"""
+
+import argparse
+import concurrent.futures as cf
+import json
+import multiprocessing
+import os
+import time
+
+import numpy as np
+
+
+OMEGA_RATIOS = np.array(
+    [0.80, 0.85, 0.88, 0.90, 0.92, 0.94, 0.95, 0.96, 0.97, 0.98]
+    + [0.99, 1.00, 1.01, 1.02, 1.03, 1.04, 1.06, 1.08, 1.12, 1.20]
+)
+ALPHAS = np.array([0.1, 0.25, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.8, 2.1, 2.5, 2.9])
+
+
+def follow(n_bonds, persistence, omega, alpha, chi_c, t_max, chunk=5.0):
+    """Integrate one initial arc until its final state is certain.
+
+    Times `t_max` and `chunk` are in units of 1 / chi_c. Returns a dict with the label,
+    whether it was decided, the time reached (tau0), the trajectory of R/L and the
+    extension at the chunk ends, and the solver steps taken."""
+    import jax.numpy as jnp
+
+    import rodsde as rs
+
+    rod = rs.Rod.from_reduced(rs.ReducedParameters(n_bonds, persistence, omega=omega))
+    y = rs.twirling_state(rod, rs.arc(rod, alpha))
+    dt_chunk = chunk / chi_c
+    t, frame, folded, steps = 0.0, 0.0, 0, 0
+    history = []
+    label, decided = None, False
+    while t < t_max / chi_c - 1e-12:
+        ts = jnp.array([t, t + dt_chunk])
+        sol = rs.solve_deterministic(rod, y, ts, rtol=1e-5, atol=1e-5, frame_rotation=frame)
+        steps += int(sol.num_steps)
+        if not bool(np.all(np.isfinite(np.asarray(sol.ys)))):
+            raise RuntimeError(
+                f"omega = {omega:.6g}, alpha = {alpha:.3g}: solver failed at t = {t:.4g}"
+            )
+        y, t = sol.ys[-1], t + dt_chunk
+        obs = rs.observables(rod, sol.ts[-1:], sol.ys[-1:])
+        radius = float(obs["end_radius"][0]) / n_bonds
+        extension = float(obs["extension"][0])
+        history.append((t, radius, extension))
+        frame = float(obs["chi_instantaneous"][0]) if radius > 0.05 else 0.0
+        folded = folded + 1 if extension < 0 else 0
+        if folded >= 2:
+            label, decided = "overwhirling", True
+            break
+        if radius < 0.01 and extension > 0.99:
+            label, decided = "twirling", True
+            break
+    if label is None:
+        label = rs.classify(history[-1][2], history[-1][1])
+    return dict(
+        omega=omega,
+        alpha=alpha,
+        label=label,
+        decided=decided,
+        t=t,
+        steps=steps,
+        history=history,
+    )
+
+
+def _task(args):
+    wall = time.perf_counter()
+    out = follow(*args)
+    out["wall"] = time.perf_counter() - wall
+    return out
+
+
+def separatrix(omega_ratios, alphas, labels):
+    """For every omega: the boundary angle between the largest twirling alpha below the
+    smallest overwhirling one (NaN if the column is all one label), and whether the
+    column is monotone (twirling below, overwhirling above)."""
+    out = []
+    for i in range(len(omega_ratios)):
+        over = np.array([labels[i][j] == "overwhirling" for j in range(len(alphas))])
+        if over.all():
+            out.append((0.0, alphas[0], True))
+        elif not over.any():
+            out.append((alphas[-1], np.inf, True))
+        else:
+            first = int(np.argmax(over))
+            monotone = bool(over[first:].all())
+            out.append((alphas[first - 1] if first > 0 else 0.0, alphas[first], monotone))
+    return out
+
+
+def separatrix_end(omega_ratios, labels):
+    """Bracket of omega/omega_c at the smallest alpha: the largest ratio still twirling
+    and the smallest overwhirling above it."""
+    col = [labels[i][0] for i in range(len(omega_ratios))]
+    over = np.array([c == "overwhirling" for c in col])
+    first = int(np.argmax(over)) if over.any() else len(col)
+    low = omega_ratios[first - 1] if first > 0 else np.nan
+    high = omega_ratios[first] if first < len(col) else np.nan
+    return float(low), float(high)
+
+
+def run(quick: bool, out: str, workers: int = 2) -> dict:
+    import rodsde as rs
+
+    n, persistence = (10, 1e3) if quick else (30, 1e3)
+    params = rs.ReducedParameters.from_omega_ratio(n, persistence, 1.0)
+    critical = rs.critical_frequency(rs.Rod.from_reduced(params))
+    # The grid is in omega / omega_c of eq. (6); the separatrix end is compared with
+    # the linear-stability omega_c.
+    omega_theory = params.omega_c
+    linear_ratio = critical.omega_c / omega_theory
+    if quick:
+        ratios = np.round(linear_ratio * np.array([0.985, 1.015]), 4)
+        alphas = np.array([0.1, 2.9])
+        t_max = 300.0
+    else:
+        ratios, alphas, t_max = OMEGA_RATIOS, ALPHAS, 400.0
+    tasks = [
+        (n, persistence, float(r * omega_theory), float(a), critical.chi_c, t_max)
+        for r in ratios
+        for a in alphas
+    ]
+    wall = time.perf_counter()
+    if workers > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            results = list(pool.map(_task, tasks))
+    else:
+        results = [_task(t) for t in tasks]
+    wall = time.perf_counter() - wall
+    labels = [
+        [results[i * len(alphas) + j]["label"] for j in range(len(alphas))]
+        for i in range(len(ratios))
+    ]
+    low, high = separatrix_end(ratios, labels)
+    end = 0.5 * (low + high)
+    summary = dict(
+        n_bonds=n,
+        persistence_ratio=persistence,
+        omega_c_theory=omega_theory,
+        omega_c_linear=critical.omega_c,
+        chi_c=critical.chi_c,
+        omega_ratios=[float(r) for r in ratios],
+        alphas=[float(a) for a in alphas],
+        labels=labels,
+        undecided=[
+            (r["omega"] / omega_theory, r["alpha"]) for r in results if not r["decided"]
+        ],
+        separatrix=[
+            dict(omega_ratio=float(r), alpha_low=float(lo), alpha_high=float(hi), monotone=m)
+            for r, (lo, hi, m) in zip(ratios, separatrix(ratios, alphas, labels))
+        ],
+        separatrix_end_bracket=[low, high],
+        separatrix_end=end,
+        separatrix_end_over_linear=end / linear_ratio,
+        runs=[
+            dict(
+                omega_ratio=r["omega"] / omega_theory,
+                alpha=r["alpha"],
+                label=r["label"],
+                decided=r["decided"],
+                t=r["t"],
+                steps=r["steps"],
+                wall=r["wall"],
+            )
+            for r in results
+        ],
+        workers=workers,
+        wall_seconds=wall,
+    )
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "fig1g_stability_diagram.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    _plot(summary, os.path.join(out, "fig1g_stability_diagram.png"))
+    return summary
+
+
+def _plot(summary, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ratios = np.array(summary["omega_ratios"])
+    alphas = np.array(summary["alphas"])
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    for i, r in enumerate(ratios):
+        for j, a in enumerate(alphas):
+            over = summary["labels"][i][j] == "overwhirling"
+            ax.plot(
+                r,
+                a,
+                "o" if over else "s",
+                mfc="C3" if over else "white",
+                mec="C3" if over else "C0",
+                ms=5,
+            )
+    sep = summary["separatrix"]
+    xs = [s["omega_ratio"] for s in sep if np.isfinite(s["alpha_high"])]
+    ys = [0.5 * (s["alpha_low"] + s["alpha_high"]) for s in sep if np.isfinite(s["alpha_high"])]
+    ax.plot(xs, ys, "k-", lw=1.2, label="separatrix")
+    ax.axvline(summary["omega_c_linear"] / summary["omega_c_theory"], color="0.5", ls="--",
+               label=r"linear stability $\omega_c$")
+    ax.plot([], [], "s", mfc="white", mec="C0", label="twirling")
+    ax.plot([], [], "o", mfc="C3", mec="C3", label="overwhirling")
+    ax.set_xlabel(r"$\omega/\omega_c$ (eq. 6)")
+    ax.set_ylabel(r"initial bending angle $\alpha$ (rad)")
+    ax.set_title(f"N = {summary['n_bonds']}, T = 0")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small grid for the tests")
+    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
+    parser.add_argument(
+        "--out",
+        default=os.path.join(os.path.dirname(__file__), "..", "docs", "studies", "data"),
+    )
+    args = parser.parse_args()
+    summary = run(args.quick, args.out, args.workers)
+    print(
+        f"separatrix end at omega/omega_c = {summary['separatrix_end']:.4f} "
+        f"(bracket {summary['separatrix_end_bracket']}), linear stability "
+        f"{summary['omega_c_linear'] / summary['omega_c_theory']:.4f}; "
+        f"{len(summary['undecided'])} undecided; wall {summary['wall_seconds']:.0f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
