@@ -662,7 +662,32 @@ def main(argv=None) -> int:
     t_numpy, y_numpy = best_time(run_numpy, reps)
     numpy_ok = bool(np.all(np.isfinite(y_numpy)))
 
-    # 5. default run
+    # 5. the linearly implicit scheme at its automatic step: simulated time per second
+    implicit_step = rs.thermal_step(rod, y0, "implicit")
+    dt_implicit = jnp.asarray(implicit_step["dt"])
+    implicit_steps = max(1, args.steps // 10)
+
+    def run_implicit():
+        sol = rs.solve_thermal(
+            rod,
+            y0,
+            t0,
+            implicit_steps,
+            dt_implicit,
+            key,
+            save_every=implicit_steps,
+            solver=rs.LinearlyImplicitEulerMaruyama(),
+        )
+        jax.block_until_ready(sol.ys)
+        return sol
+
+    compile_s["implicit"] = first_call_time(run_implicit)
+    t_implicit, sol_implicit = best_time(run_implicit, reps)
+    implicit_ok = bool(np.all(np.isfinite(np.asarray(sol_implicit.ys))))
+    tau_per_s_explicit = args.steps * dt / t_diffrax
+    tau_per_s_implicit = implicit_steps * implicit_step["dt"] / t_implicit
+
+    # 6. default run
     t_default = default_run() if args.with_default_run else None
 
     results = dict(
@@ -694,6 +719,15 @@ def main(argv=None) -> int:
         diffrax_over_scan=t_diffrax / t_scan,
         diffrax_over_scan_target=1.5,
         numpy_steps_per_s=args.numpy_steps / t_numpy,
+        implicit=dict(
+            dt=implicit_step["dt"],
+            dt_over_limit=implicit_step["dt_over_limit"],
+            rule=implicit_step["rule"],
+            steps_per_s=implicit_steps / t_implicit,
+            simulated_tau0_per_s=tau_per_s_implicit,
+            explicit_simulated_tau0_per_s=tau_per_s_explicit,
+            speedup_simulated_time=tau_per_s_implicit / tau_per_s_explicit,
+        ),
         numpy_forces=forces_source,
         numpy_check_relative_errors=errors,
         default_run_wall_s=t_default,
@@ -702,7 +736,11 @@ def main(argv=None) -> int:
         ),
         first_call_s=compile_s,
         finite_results=dict(
-            diffrax=diffrax_ok, diffrax_batch=batch_ok, scan=scan_ok, numpy=numpy_ok
+            diffrax=diffrax_ok,
+            diffrax_batch=batch_ok,
+            scan=scan_ok,
+            numpy=numpy_ok,
+            implicit=implicit_ok,
         ),
         benchmark_wall_s=time.perf_counter() - wall_start,
         machine=machine_info(),
@@ -750,6 +788,18 @@ def main(argv=None) -> int:
                 "1/s",
                 f"forces: {'numpy' if own_forces else 'jitted rod.forces'}; step rel. err "
                 f"{errors['step']:.1e}",
+            ),
+            (
+                "implicit steps, 1 trajectory",
+                results["implicit"]["steps_per_s"],
+                "1/s",
+                f"dt = {implicit_step['dt']:.3g} ({implicit_step['dt_over_limit']:.0f}x limit)",
+            ),
+            (
+                "simulated time, implicit / explicit",
+                results["implicit"]["speedup_simulated_time"],
+                "-",
+                f"{tau_per_s_implicit:.3g} vs {tau_per_s_explicit:.3g} tau0/s",
             ),
             (
                 "default `rodsde run`",

@@ -67,3 +67,24 @@ def test_fig1g_stability_diagram_quick(tmp_path):
     # below omega_c a strongly bent rod still overwhirls: the transition is subcritical
     assert labels[0][1] == "overwhirling"
     assert (tmp_path / "fig1g_stability_diagram.png").exists()
+
+
+def test_hysteresis_zero_temperature_quick(tmp_path):
+    s = _load("hysteresis_zero_temperature").run(quick=True, out=str(tmp_path))
+    up = {lv["omega_ratio"]: lv for lv in s["up"]}
+    down = {lv["omega_ratio"]: lv for lv in s["down"]}
+    low, high = min(up), max(up)
+    assert low < s["omega_c_linear"] / s["omega_c_theory"] < high
+    # below omega_c: twirling on the way up, overwhirled on the way down (coexistence)
+    assert up[low]["state"] == "twirling" and down[low]["state"] == "overwhirling"
+    # the twirling torque is the rotational drag N omega / mu_r; overwhirling lowers it
+    assert abs(up[low]["torque"] / (s["n_bonds"] * up[low]["omega"] / 3.0) - 1) < 1e-3
+    assert down[low]["torque"] < 0.95 * up[low]["torque"]
+    assert down[low]["chi"] > 10 * s["chi_c"]
+    # above omega_c no small-amplitude whirl saturates the growth: d(log R)/dt stays at
+    # the linear rate (within 5 %; a supercritical branch would take it to zero) while
+    # R/L grows from 2 % to 30 %, and the rod folds
+    g = s["growth"]
+    assert g["rate_min_while_small"] > 0.95 * g["gamma_linear"]
+    assert g["max_end_radius_over_length"] > 0.3
+    assert g["final_extension"] < 0.5

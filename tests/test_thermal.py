@@ -17,30 +17,41 @@ def _undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
     )
 
 
-def _ensemble(rod, y0, n_steps, dt, keys, save_every):
+def _ensemble(rod, y0, n_steps, dt, keys, save_every, solver=None):
     run = eqx.filter_vmap(
         lambda k: (
             rs.solve_thermal(
-                rod, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k, save_every=save_every
+                rod,
+                y0,
+                jnp.asarray(0.0),
+                n_steps,
+                jnp.asarray(dt),
+                k,
+                save_every=save_every,
+                solver=solver,
             ).ys
         )
     )
     return run(keys)
 
 
-def test_equilibrium_bend_and_twist_statistics(getkey):
+@pytest.mark.parametrize(
+    "solver", [rs.GeometricEulerMaruyama(), rs.LinearlyImplicitEulerMaruyama()]
+)
+def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     # Undriven clamped chain at k_BT = 1: each interior bead's turning angle phi has
     # p(u) ~ exp(-A u) on u = 1 - cos(phi) in [0, 2], and each twist Omega_3 is Gaussian
     # with mean 0 and variance 1/C. Errors from 32 independent trajectories (each one's
     # time average is one sample), tolerance 4 standard errors plus the O(dt) bias of
-    # Euler-Maruyama on the fastest twist mode (lambda dt / 2 < 2 %).
+    # either scheme on the fastest twist mode (lambda dt / 2 < 2 %; explicit Euler
+    # overestimates the variance, the linearly implicit scheme underestimates it).
     bend, twist = 3.0, 3.0
     rod = _undriven_chain(bend, twist)
     y0 = rs.straight(rod)
     dt, n_steps = 1e-3, 20000
     assert dt < 0.5 * rs.max_stable_step(rod, y0)
     keys = jax.random.split(getkey(), 32)
-    ys = _ensemble(rod, y0, n_steps, dt, keys, save_every=10)
+    ys = _ensemble(rod, y0, n_steps, dt, keys, save_every=10, solver=solver)
     ys = ys[:, ys.shape[1] // 10 :]  # drop the first 10 % (equilibration)
     r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
     psi = ys[..., 3 * rod.n_beads :]

@@ -1,0 +1,235 @@
+"""Subcriticality at T = 0: a hysteresis loop of chi and M against omega/omega_c.
+
+A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager, no noise) is swept up in
+omega from twirling and swept down from the overwhirled state at the top, holding
+each level for `hold` (in units of 1 / chi_c) and continuing the state from level to
+level. Without noise a straight rod never leaves twirling, so on the way up every
+level that starts straight gets a 0.02 rad kick (a circular arc): the up sweep leaves
+twirling at the first level where that kick grows into the fold within the hold, an
+upper bound that depends on the kick and the hold. The down sweep's end, where the
+overwhirled state unfolds, does not.
+At the end of every hold it records the crankshaft frequency chi, the base torque M,
+R/L and the extension. Where the down sweep stays overwhirled below the level at
+which the up sweep left twirling, the two states coexist: the bifurcation is
+subcritical.
+
+A second run shows that no small-amplitude whirling state exists just above omega_c:
+from a small kick at omega = (1 + eps) omega_c the growth rate d(log R)/dt stays at
+its linear value until the rod folds, instead of falling to zero at a finite
+amplitude as it would for a supercritical bifurcation.
+
+    python studies/hysteresis_zero_temperature.py           # N = 30
+    python studies/hysteresis_zero_temperature.py --quick   # N = 10, few levels (tests)
+
+Writes hysteresis_zero_temperature.png and .json to --out.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+
+import rodsde as rs
+
+
+def hold_level(n, persistence, omega, y, duration, chunk):
+    """Integrate at constant omega for `duration` tau0 in chunks of `chunk` tau0,
+    turning with the rod once it is bent. Returns the final state and the observables
+    at the end."""
+    import jax.numpy as jnp
+
+    rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=omega))
+    t, frame = 0.0, 0.0
+    while t < duration - 1e-12:
+        step = min(chunk, duration - t)
+        sol = rs.solve_deterministic(
+            rod, y, jnp.array([t, t + step]), rtol=1e-6, atol=1e-6, frame_rotation=frame
+        )
+        if not bool(np.all(np.isfinite(np.asarray(sol.ys)))):
+            raise RuntimeError(f"omega = {omega:.6g}: solver failed at t = {t:.4g} tau0")
+        y, t = sol.ys[-1], t + step
+        obs = rs.observables(rod, sol.ts[-1:], sol.ys[-1:])
+        radius = float(obs["end_radius"][0]) / n
+        frame = float(obs["chi_instantaneous"][0]) if radius > 0.05 else 0.0
+    extension = float(obs["extension"][0])
+    # Folded back (the end behind the middle of the rod) is overwhirled; straight is
+    # twirling; anything between is still on its way at the end of the hold.
+    if extension < 0.5:
+        state = "overwhirling"
+    elif rs.classify(extension, radius) == "twirling":
+        state = "twirling"
+    else:
+        state = "transient"
+    return y, dict(
+        omega=omega,
+        # A straight rod spinning about its axis has no crankshaft motion.
+        chi=float(obs["chi_instantaneous"][0]) if radius > 1e-3 else 0.0,
+        torque=float(obs["base_torque"][0]),
+        end_radius_over_length=radius,
+        extension=extension,
+        state=state,
+    )
+
+
+def sweep(n, persistence, omega_c, ratios, y0, hold, kick=None):
+    y, levels = y0, []
+    for r in ratios:
+        if kick is not None and (not levels or levels[-1]["state"] == "twirling"):
+            rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=r * omega_c))
+            y = rs.twirling_state(rod, rs.arc(rod, kick))
+        y, level = hold_level(n, persistence, float(r * omega_c), y, hold, hold / 4)
+        level["omega_ratio"] = float(r)
+        levels.append(level)
+        print(
+            f"  omega/omega_c = {r:.3f}: {level['state']:12s} chi = {level['chi']:8.3f} "
+            f"M = {level['torque']:9.1f} R/L = {level['end_radius_over_length']:.3f}",
+            flush=True,
+        )
+    return y, levels
+
+
+def growth_without_saturation(n, persistence, omega, t_end, samples=400):
+    """R(t) from a 0.02 rad kick at constant omega (lab frame), and the running growth
+    rate d(log R)/dt."""
+    import jax.numpy as jnp
+
+    rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=omega))
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.02))
+    ts = jnp.linspace(0.0, t_end, samples + 1)
+    sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-7, atol=1e-7)
+    obs = rs.observables(rod, sol.ts, sol.ys)
+    radius = np.asarray(obs["end_radius"]) / n
+    t = np.asarray(sol.ts)
+    return t, radius, np.asarray(obs["extension"]), np.gradient(np.log(radius), t)
+
+
+def run(quick: bool, out: str) -> dict:
+    n, persistence = (10, 1e3) if quick else (30, 1e3)
+    params = rs.ReducedParameters.from_omega_ratio(n, persistence, 1.0)
+    omega_c = params.omega_c
+    critical = rs.critical_frequency(rs.Rod.from_reduced(params))
+    chi_c = critical.chi_c
+    # Levels in omega / omega_c of eq. (6); the quick mode (N = 10, where the
+    # linear-stability omega_c is 9 % above eq. 6) places them around the linear one.
+    linear = critical.omega_c / omega_c
+    if quick:
+        up = np.round(linear * np.array([0.95, 1.15]), 4)
+        down = up[::-1]
+        hold, eps = 40.0 / chi_c, 0.15
+    else:
+        up = np.round(np.arange(0.90, 1.1601, 0.02), 3)
+        down = np.round(np.arange(1.16, 0.5999, -0.04), 3)
+        hold, eps = 40.0 / chi_c, 0.05
+    wall = time.perf_counter()
+    print("sweep up")
+    y_top, levels_up = sweep(n, persistence, omega_c, up, None, hold, kick=0.02)
+    print("sweep down")
+    _, levels_down = sweep(n, persistence, omega_c, down, y_top, hold)
+    # Subcriticality: growth from a kick just above the linear-stability omega_c.
+    omega_eps = (1 + eps) * critical.omega_c
+    gamma_linear, chi_linear = rs.growth_rate(
+        rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=omega_eps)), omega_eps
+    )
+    t_end = (np.log(0.6 / 0.01) / gamma_linear) * 1.3
+    t, radius, extension, rate = growth_without_saturation(n, persistence, omega_eps, t_end)
+    # After the kick's fast transient (R passes a minimum), while 0.02 < R/L < 0.3.
+    top = int(np.argmax(radius))
+    bottom = int(np.argmin(radius[: top + 1]))
+    small = (t > t[bottom]) & (radius > 0.02) & (radius < 0.3) & (t < t[top])
+    wall = time.perf_counter() - wall
+
+    def first_over(levels):
+        over = [lv["omega_ratio"] for lv in levels if lv["state"] == "overwhirling"]
+        return over[0] if over else None
+
+    summary = dict(
+        n_bonds=n,
+        persistence_ratio=persistence,
+        omega_c_theory=omega_c,
+        omega_c_linear=critical.omega_c,
+        chi_c=chi_c,
+        hold_tau0=hold,
+        up=levels_up,
+        down=levels_down,
+        up_jump_ratio=first_over(levels_up),
+        down_last_overwhirling_ratio=min(
+            (lv["omega_ratio"] for lv in levels_down if lv["state"] == "overwhirling"),
+            default=None,
+        ),
+        growth=dict(
+            eps=eps,
+            omega=omega_eps,
+            gamma_linear=gamma_linear,
+            chi_linear=chi_linear,
+            rate_min_while_small=float(np.min(rate[small])),
+            rate_max_while_small=float(np.max(rate[small])),
+            max_end_radius_over_length=float(np.max(radius)),
+            final_extension=float(extension[-1]),
+            t=t.tolist(),
+            end_radius_over_length=radius.tolist(),
+        ),
+        wall_seconds=wall,
+    )
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "hysteresis_zero_temperature.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    _plot(summary, os.path.join(out, "hysteresis_zero_temperature.png"))
+    return summary
+
+
+def _plot(s, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    for key, ax, label in (
+        ("chi", axes[0], r"$\chi$ (rad/$\tau_0$)"),
+        ("torque", axes[1], r"$M$ ($k_BT$)"),
+    ):
+        for branch, style in (("up", "o-"), ("down", "s--")):
+            x = [lv["omega_ratio"] for lv in s[branch]]
+            ax.plot(x, [lv[key] for lv in s[branch]], style, ms=4, label=f"sweep {branch}")
+        ax.axvline(s["omega_c_linear"] / s["omega_c_theory"], color="0.6", ls=":")
+        ax.set_xlabel(r"$\omega/\omega_c$")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    g = s["growth"]
+    ax = axes[2]
+    ax.semilogy(g["t"], g["end_radius_over_length"], "C2-")
+    t = np.array(g["t"])
+    r0 = g["end_radius_over_length"][len(t) // 10]
+    ax.semilogy(
+        t, r0 * np.exp(g["gamma_linear"] * (t - t[len(t) // 10])), "k:", label=r"linear $\Gamma$"
+    )
+    ax.set_xlabel(r"$t$ ($\tau_0$)")
+    ax.set_ylabel(r"$R/L$")
+    ax.set_title(rf"$\varepsilon$ = {g['eps']:g}: no saturation before the fold", fontsize=9)
+    ax.set_ylim(1e-3, 1.5)
+    ax.legend(fontsize=8)
+    fig.suptitle(f"T = 0, N = {s['n_bonds']}, hold {s['hold_tau0']:.3g} $\\tau_0$ per level")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="N = 10, few levels (tests)")
+    parser.add_argument(
+        "--out",
+        default=os.path.join(os.path.dirname(__file__), "..", "docs", "studies", "data"),
+    )
+    args = parser.parse_args()
+    s = run(args.quick, args.out)
+    print(
+        f"up sweep leaves twirling at {s['up_jump_ratio']}, down sweep overwhirls down to "
+        f"{s['down_last_overwhirling_ratio']}; wall {s['wall_seconds']:.0f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
