@@ -170,9 +170,7 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         omega_ratios=[float(r) for r in ratios],
         alphas=[float(a) for a in alphas],
         labels=labels,
-        undecided=[
-            (r["omega"] / omega_theory, r["alpha"]) for r in results if not r["decided"]
-        ],
+        undecided=[(r["omega"] / omega_theory, r["alpha"]) for r in results if not r["decided"]],
         separatrix=[
             dict(omega_ratio=float(r), alpha_low=float(lo), alpha_high=float(hi), monotone=m)
             for r, (lo, hi, m) in zip(ratios, separatrix(ratios, alphas, labels))
@@ -226,8 +224,12 @@ def _plot(summary, path):
     xs = [s["omega_ratio"] for s in sep if np.isfinite(s["alpha_high"])]
     ys = [0.5 * (s["alpha_low"] + s["alpha_high"]) for s in sep if np.isfinite(s["alpha_high"])]
     ax.plot(xs, ys, "k-", lw=1.2, label="separatrix")
-    ax.axvline(summary["omega_c_linear"] / summary["omega_c_theory"], color="0.5", ls="--",
-               label=r"linear stability $\omega_c$")
+    ax.axvline(
+        summary["omega_c_linear"] / summary["omega_c_theory"],
+        color="0.5",
+        ls="--",
+        label=r"linear stability $\omega_c$",
+    )
     ax.plot([], [], "s", mfc="white", mec="C0", label="twirling")
     ax.plot([], [], "o", mfc="C3", mec="C3", label="overwhirling")
     ax.set_xlabel(r"$\omega/\omega_c$ (eq. 6)")
