@@ -69,6 +69,8 @@ nav:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
       - "Fig. 2(a): growth rate": studies/fig2a.md
+      - "Fig. 1(g): stability diagram": studies/fig1g.md
+      - "Subcriticality and hysteresis at T = 0": studies/hysteresis.md
       - "SDE convergence orders": studies/sde_convergence.md
   - API:
       - Rod and parameters: api/rod.md
