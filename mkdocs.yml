@@ -71,6 +71,7 @@ nav:
       - "Fig. 2(a): growth rate": studies/fig2a.md
       - "Fig. 1(g): stability diagram": studies/fig1g.md
       - "Subcriticality and hysteresis at T = 0": studies/hysteresis.md
+      - "Fig. 2(b-d): propulsion and efficiency": studies/fig2_propulsion.md
       - "SDE convergence orders": studies/sde_convergence.md
   - API:
       - Rod and parameters: api/rod.md

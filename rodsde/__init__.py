@@ -81,6 +81,12 @@ from ._stability import (
     stability_jacobian as stability_jacobian,
     twirling_fixed_point as twirling_fixed_point,
 )
+from ._statistics import (
+    block_average as block_average,
+    blocking_curve as blocking_curve,
+    mser_truncation as mser_truncation,
+    steady_state_average as steady_state_average,
+)
 from ._units import (
     critical_frequency_theory as critical_frequency_theory,
     PhysicalParameters as PhysicalParameters,

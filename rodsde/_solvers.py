@@ -5,6 +5,7 @@ They take `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, brownian))` 
 the rod, because the twist update is geometric rather than a plain vector-field product.
 """
 
+import abc
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -40,18 +41,10 @@ def _geometric_increment(rod: Rod, t0, t1, y0, dw):
     return rod.pack(r1, psi + dpsi)
 
 
-class GeometricEulerMaruyama(dfx.AbstractItoSolver):
-    """Euler-Maruyama for the rod, with a geometric twist update.
-
-    Positions: r1 = r0 + mu_eff F dt + k_BT div(mu_eff) dt + sqrt(2 k_BT) L dW (Ito, so
-    the Ito drift makes the held base sample the Boltzmann distribution). Twists: each
-    material frame is parallel-transported from its old to its new tangent, then spun by
-    mu_r m dt + sqrt(2 k_BT mu_r) dW. The transport is the exact solution of
-    theta' = -b . n' along the straight path from r0 to r1, so the twist sees no
-    spurious Ito drift (a naive Euler step of -b . n' dt would). Strong order 1/2, weak
-    order 1. Explicit: stable only below the step set by the stiffest mode
-    (see `rodsde.max_stable_step`).
-    """
+class _AbstractRodSolver(dfx.AbstractItoSolver):
+    """Shared plumbing of the fixed-step rod schemes: Ito, strong order 1/2, weak
+    order 1, `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, brownian))`,
+    `args = rod`; subclasses define `_increment(rod, t0, t1, y0, dw) -> y1`."""
 
     term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
     interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
@@ -69,13 +62,31 @@ class GeometricEulerMaruyama(dfx.AbstractItoSolver):
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         del solver_state, made_jump
-        rod = args
-        dw = terms.terms[1].contr(t0, t1)
-        y1 = _geometric_increment(rod, t0, t1, y0, dw)
+        y1 = self._increment(args, t0, t1, y0, terms.terms[1].contr(t0, t1))
         return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
+
+    @abc.abstractmethod
+    def _increment(self, rod: Rod, t0, t1, y0, dw): ...
+
+
+class GeometricEulerMaruyama(_AbstractRodSolver):
+    """Euler-Maruyama for the rod, with a geometric twist update.
+
+    Positions: r1 = r0 + mu_eff F dt + k_BT div(mu_eff) dt + sqrt(2 k_BT) L dW (Ito, so
+    the Ito drift makes the held base sample the Boltzmann distribution). Twists: each
+    material frame is parallel-transported from its old to its new tangent, then spun by
+    mu_r m dt + sqrt(2 k_BT mu_r) dW. The transport is the exact solution of
+    theta' = -b . n' along the straight path from r0 to r1, so the twist sees no
+    spurious Ito drift (a naive Euler step of -b . n' dt would). Strong order 1/2, weak
+    order 1. Explicit: stable only below the step set by the stiffest mode
+    (see `rodsde.max_stable_step`).
+    """
+
+    def _increment(self, rod, t0, t1, y0, dw):
+        return _geometric_increment(rod, t0, t1, y0, dw)
 
 
 def _iteration_matrix(rod: Rod, t, y, h, dense: bool):
@@ -84,7 +95,7 @@ def _iteration_matrix(rod: Rod, t, y, h, dense: bool):
     return jsl.lu_factor(jnp.eye(y.size, dtype=y.dtype) - h * jac)
 
 
-class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
+class LinearlyImplicitEulerMaruyama(_AbstractRodSolver):
     """Drift-implicit Euler-Maruyama, linearised: the stiff modes are stable at any step.
 
     y1 = y0 + (I - dt J)^-1 D, where D is the increment of `GeometricEulerMaruyama`
@@ -108,28 +119,8 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     """
 
     dense_jacobian: bool = eqx.field(static=True, default=False)
-    term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
-    interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
-        dfx.LocalLinearInterpolation
-    )
 
-    def order(self, terms):
-        return 1
-
-    def strong_order(self, terms):
-        return 0.5
-
-    def init(self, terms, t0, t1, y0, args):
-        return None
-
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        del solver_state, made_jump
-        rod = args
-        dw = terms.terms[1].contr(t0, t1)
+    def _increment(self, rod, t0, t1, y0, dw):
         explicit = _geometric_increment(rod, t0, t1, y0, dw) - y0
         lu = _iteration_matrix(rod, t0, y0, t1 - t0, self.dense_jacobian)
-        y1 = y0 + jsl.lu_solve(lu, explicit)
-        return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
-
-    def func(self, terms, t0, y0, args):
-        return terms.vf(t0, y0, args)
+        return y0 + jsl.lu_solve(lu, explicit)
