@@ -73,6 +73,8 @@ nav:
       - "Subcriticality and hysteresis at T = 0": studies/hysteresis.md
       - "Fig. 2(b-d): propulsion and efficiency": studies/fig2_propulsion.md
       - "SDE convergence orders": studies/sde_convergence.md
+      - "Fig. 1(e): thermal hysteresis": studies/fig1e.md
+      - "Fig. 1(f): transition frequency": studies/fig1f.md
   - API:
       - Rod and parameters: api/rod.md
       - Frames and energy: api/frames.md

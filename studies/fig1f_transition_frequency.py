@@ -1,0 +1,586 @@
+"""Fig. 1(f): the transition frequency omega* against L_p/L under a stepwise ramp.
+
+Thermal rods (k_BT = 1, clamped base, Rotne-Prager, C/A = 2) start in the twirling state
+at omega_0 below the transition; omega is raised by omega_c/100 (eq. 6) every hold of
+`hold_steps` steps. omega* is the drive of the level during which the rod first folds
+over: the free end's extension (x_end - x_base)/L, averaged over `fold_window` saved
+frames, drops below `FOLD_EXTENSION`. Each (L_p/L, seed) run is a job; the jobs share one
+compiled, vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA / omega_c) in a
+fixed number of slots, and a slot whose rod has folded (and run `after_steps` more) takes
+the next job. Reduced units: lengths a, times tau0, frequencies 1/tau0, torques k_BT.
+
+    python studies/fig1f_transition_frequency.py                    # N = 30, 4 stiffnesses
+    python studies/fig1f_transition_frequency.py --quick            # N = 10 (tests)
+    python studies/fig1f_transition_frequency.py --paper-protocol   # 1e7-step holds
+
+Writes fig1f_transition_frequency.png and .json to --out.
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
+
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+import rodsde as rs
+
+
+DT_OMEGA = 0.8  # step dt = DT_OMEGA / omega_c (eq. 6)
+STEP = 0.01  # omega raised by STEP * omega_c per hold, as in the paper
+# Folded: the smoothed extension (x_end - x_base)/L is below this, i.e. the free end has
+# swung back behind the base. Thermal twirling rods at L_p/L >= 3 average above 0.5,
+# overwhirled ones sit near -0.3, so the threshold is not crossed by fluctuations.
+FOLD_EXTENSION = 0.0
+# Bead-model omega_c (linear stability at T = 0) over eq. (6), from
+# studies/omega_c_convergence.py; used when `compute_omega_c` is off (quick mode).
+MODEL_OMEGA_C_RATIO = {10: 1.0925, 15: 1.0423, 20: 1.0220, 30: 1.0048}
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One ramp: stiffness L_p/L, noise seed, hold (steps) and first level omega_0/omega_c."""
+
+    persistence_ratio: float
+    seed: int
+    hold_steps: int
+    start: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """A study: N, the jobs, and how they are integrated (steps of dt = DT_OMEGA/omega_c).
+
+    - `chunk_steps`: steps per compiled call; holds are whole numbers of chunks.
+    - `save_every`: steps between saved frames.
+    - `slots`: trajectories integrated side by side (the vmapped batch).
+    - `levels`: length of every ramp; a job that has not folded by then is censored.
+    - `after_steps`: steps run after the fold is detected (for the time series).
+    - `compute_omega_c`: compute the bead model's T = 0 omega_c (else the table).
+    - `fold_window`: saved frames over which the extension is smoothed for the fold test.
+    """
+
+    n_bonds: int
+    jobs: tuple[Job, ...]
+    chunk_steps: int
+    save_every: int
+    slots: int
+    levels: int
+    after_steps: int
+    compute_omega_c: bool
+    series_ratio: float  # L_p/L whose chi(t), omega(t) go in panels (f-2), (f-3)
+    fold_window: int = 20
+
+
+def _jobs(ratios_starts, seeds, hold_steps):
+    """Seeds 0 ... seeds - 1 for every (L_p/L, omega_0/omega_c) pair."""
+    return tuple(Job(r, s, hold_steps, start) for r, start in ratios_starts for s in range(seeds))
+
+
+def preset(name: str) -> Config:
+    """`quick` (tests), `default` (the documented run) or `paper` (the paper's holds)."""
+    if name == "quick":
+        # N = 10: the slow bending time 1/chi_c is 63/omega_c, six times shorter than
+        # at N = 30 (380/omega_c), so the holds are six times shorter in steps.
+        # A stiff control (L_p/L = 1e3, two seeds) shows that the lowering is thermal.
+        return Config(
+            n_bonds=10,
+            jobs=_jobs([(10.0, 0.88)], 4, 300) + _jobs([(1000.0, 1.12)], 2, 300),
+            chunk_steps=100,
+            save_every=5,
+            slots=6,
+            levels=40,
+            after_steps=100,
+            compute_omega_c=False,
+            series_ratio=10.0,
+        )
+    if name == "default":
+        # Four seeds at L_p/L = 10, where the two holds are compared, three elsewhere.
+        jobs = (
+            _jobs([(10.0, 0.84)], 4, 2000)
+            + _jobs([(3.0, 0.50), (100.0, 0.95), (1000.0, 1.04)], 3, 2000)
+            + tuple(Job(10.0, 100 + s, 4000, 0.84) for s in range(4))
+        )
+        return Config(
+            n_bonds=30,
+            jobs=jobs,
+            chunk_steps=500,
+            save_every=10,
+            slots=8,
+            levels=40,
+            after_steps=2000,
+            compute_omega_c=True,
+            series_ratio=10.0,
+        )
+    if name == "paper":
+        # 1e7 steps per hold at the paper's step, taken as 1e-3 / (L_p/L) tau0 (1e-4 at
+        # L_p/L = 10, 1e-6 at 1e3): 1e4/(L_p/L) tau0 = 8900/omega_c, i.e. 11125 steps
+        # of dt = 0.8/omega_c.
+        ratios = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1000.0]
+        long_hold = tuple(Job(10.0, 100 + s, 3 * 11125, 0.70) for s in range(16))
+        return Config(
+            n_bonds=30,
+            jobs=_jobs([(r, 0.50) for r in ratios], 16, 11125) + long_hold,
+            chunk_steps=445,
+            save_every=5,
+            slots=32,
+            levels=80,
+            after_steps=11125,
+            compute_omega_c=True,
+            series_ratio=10.0,
+            fold_window=40,
+        )
+    raise ValueError(f"unknown preset {name!r}")
+
+
+def _params(n, ratio):
+    return rs.ReducedParameters.from_omega_ratio(n, ratio, 1.0)
+
+
+def make_rod(n: int, job: Job, levels: int) -> tuple[rs.Rod, float]:
+    """Thermal rod with the job's ramp as a `StepDrive`, and its step dt (tau0)."""
+    params = _params(n, job.persistence_ratio)
+    dt = DT_OMEGA / params.omega_c
+    omegas = params.omega_c * (job.start + STEP * np.arange(levels))
+    drive = rs.StepDrive(omegas, job.hold_steps * dt)
+    return rs.Rod.from_reduced(params, thermal=True, drive=drive), dt
+
+
+def _frames(rod, ts, ys):
+    """Per saved frame: drive omega, extension, R (a), base torque M (k_BT), end y, z."""
+
+    def one(t, y):
+        r, _ = rod.unpack(y)
+        return jnp.stack(
+            [
+                rod.drive(t),
+                (r[-1, 0] - r[0, 0]) / rod.n_bonds,
+                rs.end_radius(rod, y),
+                rod.base_torque(t, y),
+                r[-1, 1],
+                r[-1, 2],
+            ]
+        )
+
+    return jax.vmap(one)(ts, ys)
+
+
+@eqx.filter_jit
+def advance(rods, ys, t0s, dts, keys, n_steps: int, save_every: int):
+    """`n_steps` steps of every slot (vmapped over all array arguments, shape `(slots,)`):
+    saved times (slots, frames), last states (slots, state), frame observables
+    (slots, frames, 6), see `_frames`."""
+    solver = rs.LinearlyImplicitEulerMaruyama()
+
+    def one(rod, y, t0, dt, key):
+        sol = rs.solve_thermal(rod, y, t0, n_steps, dt, key, save_every=save_every, solver=solver)
+        return sol.ts, sol.ys[-1], _frames(rod, sol.ts, sol.ys)
+
+    return eqx.filter_vmap(one)(rods, ys, t0s, dts, keys)
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def _set(batch, i, tree):
+    return jax.tree.map(lambda b, x: b.at[i].set(x), batch, tree)
+
+
+def smoothed(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing running mean over `window` frames (shorter at the start)."""
+    c = np.cumsum(np.concatenate([[0.0], x]))
+    k = np.arange(1, len(x) + 1)
+    lo = np.maximum(k - window, 0)
+    return (c[k] - c[lo]) / (k - lo)
+
+
+def fold_index(extension: np.ndarray, window: int) -> int | None:
+    """First saved frame at which the extension, smoothed over `window` frames, is below
+    `FOLD_EXTENSION`."""
+    below = np.nonzero(smoothed(extension, window) < FOLD_EXTENSION)[0]
+    return int(below[0]) if below.size else None
+
+
+class _Trace:
+    """The saved frames of one job."""
+
+    def __init__(self, job: Job, dt: float, omega_c: float):
+        self.job, self.dt, self.omega_c = job, dt, omega_c
+        self.parts = []
+        self.fold_step = None  # steps done when the fold was detected
+        self.failed = False
+
+    def add(self, ts, frames):
+        """Append a chunk's frames; a non-finite frame ends the job (kept up to there)."""
+        keep = np.isfinite(ts) & np.all(np.isfinite(frames), axis=1)
+        if not keep.all():
+            keep[np.argmin(keep) :] = False
+            self.failed = True
+        self.parts.append(np.column_stack([ts, frames])[keep])
+
+    @property
+    def data(self):
+        return np.concatenate(self.parts) if self.parts else np.zeros((0, 7))
+
+
+def run_jobs(config: Config, progress=print) -> list[dict]:
+    """Integrate every job of `config`; one summary dict per job (see `summarise`)."""
+    n = config.n_bonds
+    queue = list(enumerate(config.jobs))
+    # Longest expected jobs first, so that the slots empty together.
+    queue.sort(key=lambda ij: -ij[1].hold_steps)
+    for job in config.jobs:
+        if job.hold_steps % config.chunk_steps:
+            raise ValueError(f"hold_steps {job.hold_steps} not a multiple of chunk_steps.")
+    slots = min(config.slots, len(queue))
+    traces = [None] * slots
+    done = {}
+    rods, ys, t0s, dts, keys = [], [], [], [], []
+    for i in range(slots):
+        _, job = queue[i]
+        rod, dt = make_rod(n, job, config.levels)
+        rods.append(rod)
+        ys.append(rs.twirling_state(rod))
+        t0s.append(0.0)
+        dts.append(dt)
+        keys.append(jax.random.PRNGKey(job.seed))
+    rods, ys = _stack(rods), jnp.stack(ys)
+    t0s, dts = jnp.asarray(t0s, float), jnp.asarray(dts, float)
+    keys = jnp.stack(keys)
+    for i in range(slots):
+        index, job = queue.pop(0)
+        traces[i] = (index, _Trace(job, float(dts[i]), _params(n, job.persistence_ratio).omega_c))
+    chunk, wall = 0, time.perf_counter()
+    while any(t is not None for t in traces):
+        ts, ylast, frames = advance(rods, ys, t0s, dts, keys, config.chunk_steps, config.save_every)
+        ts, frames = np.asarray(ts), np.asarray(frames)
+        ys, t0s = ylast, jnp.asarray(ts[:, -1])
+        chunk += 1
+        for i, slot in enumerate(traces):
+            if slot is None:
+                continue
+            index, trace = slot
+            trace.add(ts[i], frames[i])
+            job = trace.job
+            steps = len(trace.parts) * config.chunk_steps
+            folded = fold_index(trace.data[:, 2], config.fold_window) is not None
+            if trace.fold_step is None and folded:
+                trace.fold_step = steps
+            finished = (
+                trace.failed
+                or steps >= config.levels * job.hold_steps
+                or (trace.fold_step is not None and steps >= trace.fold_step + config.after_steps)
+            )
+            if not finished:
+                continue
+            done[index] = summarise(trace, n, config.fold_window)
+            progress(
+                f"[{time.perf_counter() - wall:7.1f} s, chunk {chunk}] job {index}: "
+                f"L_p/L = {job.persistence_ratio:g}, seed {job.seed}, hold {job.hold_steps}: "
+                f"omega*/omega_c = {done[index]['omega_star_ratio']}"
+            )
+            traces[i] = None
+            if queue:
+                index, job = queue.pop(0)
+                rod, dt = make_rod(n, job, config.levels)
+                rods = _set(rods, i, rod)
+                ys = ys.at[i].set(rs.twirling_state(rod))
+                t0s = t0s.at[i].set(0.0)
+                dts = dts.at[i].set(dt)
+                keys = keys.at[i].set(jax.random.PRNGKey(job.seed))
+                traces[i] = (index, _Trace(job, dt, _params(n, job.persistence_ratio).omega_c))
+    return [done[i] for i in range(len(config.jobs))]
+
+
+def summarise(trace: _Trace, n: int, window: int) -> dict:
+    """omega*, the per-level steady means and the time series of one job.
+
+    Per level: means over the second half of the hold of extension, R/L, chi (end
+    azimuth rate, rad/tau0) and M (k_BT). omega*/omega_c is the level of the first fold
+    (None if the ramp ended unfolded); `unfolded_after` is the fraction of frames after
+    the fold whose smoothed extension is back above `FOLD_EXTENSION` (switching back).
+    """
+    job, data = trace.job, trace.data
+    t, omega, ext, radius, torque, ey, ez = data.T
+    positions = np.zeros((len(t), 1, 3))
+    positions[:, 0, 1], positions[:, 0, 2] = ey, ez
+    chi = rs.azimuth_rate(t, positions) if len(t) > 1 else np.zeros_like(t)
+    hold = job.hold_steps * trace.dt
+    level = np.floor(t / hold + 1e-9).astype(int)
+    levels = []
+    for k in np.unique(level):
+        sel = (level == k) & (t - k * hold > 0.5 * hold)
+        if sel.sum() < 2:
+            continue
+        levels.append(
+            dict(
+                omega_ratio=float(omega[sel][0] / trace.omega_c),
+                extension=float(ext[sel].mean()),
+                end_radius_over_length=float(radius[sel].mean() / n),
+                chi=float(chi[sel].mean()),
+                base_torque=float(torque[sel].mean()),
+            )
+        )
+    fold = fold_index(ext, window)
+    smooth = smoothed(ext, window)
+    return dict(
+        persistence_ratio=job.persistence_ratio,
+        seed=job.seed,
+        hold_steps=job.hold_steps,
+        hold_time=hold,
+        start_ratio=job.start,
+        dt=trace.dt,
+        omega_c=trace.omega_c,
+        failed=trace.failed,
+        omega_star_ratio=None if fold is None else float(omega[fold] / trace.omega_c),
+        # folded during the first level: omega* is at or below the start of the ramp
+        folded_at_start=fold is not None and bool(t[fold] < hold),
+        fold_time=None if fold is None else float(t[fold]),
+        unfolded_after=None if fold is None else float(np.mean(smooth[fold:] > FOLD_EXTENSION)),
+        levels=levels,
+        series=dict(
+            t=t.tolist(),
+            omega_ratio=(omega / trace.omega_c).tolist(),
+            chi=chi.tolist(),
+            extension=ext.tolist(),
+        ),
+    )
+
+
+def statistics(jobs: list[dict]) -> list[dict]:
+    """omega*/omega_c per (L_p/L, hold): mean, sample standard deviation, standard error
+    over the folded seeds, how many seeds never folded (`censored`) and how many folded
+    during the first level (`folded_at_start`)."""
+    groups = {}
+    for j in jobs:
+        groups.setdefault((j["persistence_ratio"], j["hold_steps"]), []).append(j)
+    rows = []
+    for (ratio, hold), js in sorted(groups.items()):
+        w = np.array([j["omega_star_ratio"] for j in js if j["omega_star_ratio"] is not None])
+        rows.append(
+            dict(
+                persistence_ratio=ratio,
+                hold_steps=hold,
+                hold_time=js[0]["hold_time"],
+                seeds=len(js),
+                censored=len(js) - len(w),
+                folded_at_start=sum(bool(j["folded_at_start"]) for j in js),
+                omega_star_ratio_mean=float(w.mean()) if len(w) else None,
+                omega_star_ratio_std=float(w.std(ddof=1)) if len(w) > 1 else None,
+                omega_star_ratio_sem=float(w.std(ddof=1) / np.sqrt(len(w))) if len(w) > 1 else None,
+                omega_star_ratio_values=w.tolist(),
+                unfolded_after_mean=float(
+                    np.mean([j["unfolded_after"] for j in js if j["unfolded_after"] is not None])
+                )
+                if len(w)
+                else None,
+            )
+        )
+    return rows
+
+
+def step_limits(config: Config) -> dict:
+    """dt and the explicit stability limit `rodsde.max_stable_step` (tau0) per L_p/L, at
+    the twirling state at omega_c. In quick mode the limit is the estimate
+    2 / (4 mu_r C), the fastest (twist) rate; the full run evaluates it."""
+    out = {}
+    for ratio in sorted({j.persistence_ratio for j in config.jobs}):
+        params = _params(config.n_bonds, ratio)
+        rod = rs.Rod.from_reduced(params, thermal=True)
+        dt = DT_OMEGA / params.omega_c
+        if config.compute_omega_c:
+            limit, how = rs.max_stable_step(rod, rs.twirling_state(rod)), "max_stable_step"
+        else:
+            limit, how = 1.0 / (2 * params.rotational_mobility * params.twist_modulus), "estimate"
+        out[f"{ratio:g}"] = dict(dt=dt, max_stable_step=limit, dt_over_limit=dt / limit, how=how)
+    return out
+
+
+def model_omega_c_ratio(config: Config) -> float:
+    """The bead model's T = 0 critical frequency over eq. (6) for N (independent of
+    L_p/L, which only sets the time scale)."""
+    if config.compute_omega_c:
+        rod = rs.Rod.from_reduced(_params(config.n_bonds, 1000.0))
+        return float(rs.critical_frequency(rod).omega_c / _params(config.n_bonds, 1000.0).omega_c)
+    return MODEL_OMEGA_C_RATIO[config.n_bonds]
+
+
+def run(quick: bool, out: str, protocol: str | None = None, config: Config | None = None) -> dict:
+    """Run the study (`protocol`: "quick", "default" or "paper"; `quick` picks
+    "quick"), write the JSON and PNG to `out`, return the JSON's content."""
+    config = config or preset(protocol or ("quick" if quick else "default"))
+    wall = time.perf_counter()
+    jobs = run_jobs(config)
+    wall_runs = time.perf_counter() - wall
+    result = dict(
+        protocol=protocol or ("quick" if quick else "default"),
+        n_bonds=config.n_bonds,
+        dt_omega_c=DT_OMEGA,
+        step_ratio=STEP,
+        fold_extension=FOLD_EXTENSION,
+        solver="LinearlyImplicitEulerMaruyama",
+        config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
+        model_omega_c_ratio=model_omega_c_ratio(config),
+        step_limits=step_limits(config),
+        statistics=statistics(jobs),
+        jobs=jobs,
+        wall_time_runs_s=wall_runs,
+    )
+    result["wall_time_s"] = time.perf_counter() - wall
+    result = compact(result)
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "fig1f_transition_frequency.json"), "w") as f:
+        json.dump(result, f, indent=1)
+    plot(result, os.path.join(out, "fig1f_transition_frequency.png"))
+    return result
+
+
+def washed_out(row: dict) -> bool:
+    """A stiffness without a sharp transition: some seeds never folded, or the folded
+    rods mostly unfolded again (`statistics` row)."""
+    return row["censored"] > 0 or (row["unfolded_after_mean"] or 0.0) > 0.5
+
+
+def plot(result: dict, path: str):
+    """(f-1) omega*/omega_c against L_p/L, seed means with standard errors (seeds grey);
+    washed-out stiffnesses (`washed_out`) as triangles: folds that unfolded again, and
+    the end of the ramp for seeds that never folded. (f-2), (f-3) chi(t), smoothed, and
+    omega(t)/omega_c at `series_ratio`, one seed per hold (chi averaged over an eighth of a
+    hold); dotted lines mark the fold."""
+    fig = plt.figure(figsize=(10, 4.2), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.1, 1])
+    ax = fig.add_subplot(grid[:, 0])
+    stats = result["statistics"]
+    holds = sorted({s["hold_steps"] for s in stats})
+    for hold, marker in zip(holds, "osD^"):
+        rows = [s for s in stats if s["hold_steps"] == hold and not washed_out(s)]
+        if not rows:
+            continue
+        x = np.array([s["persistence_ratio"] for s in rows]) * (1.08 if hold != holds[0] else 1)
+        y = [s["omega_star_ratio_mean"] for s in rows]
+        e = [s["omega_star_ratio_sem"] or 0.0 for s in rows]
+        hold_omega_c = hold * result["dt_omega_c"]  # the hold in units of 1/omega_c
+        label = f"hold {hold} steps ({hold_omega_c:.0f}/$\\omega_c$)"
+        ax.errorbar(x, y, e, fmt=marker + "-", capsize=3, mfc="none", label=label)
+        for s, xi in zip(rows, x):
+            values = s["omega_star_ratio_values"]
+            ax.plot([xi] * len(values), values, ".", color="0.6", ms=3)
+    levels = result["config"]["levels"]
+    for row in filter(washed_out, stats):
+        jobs = [
+            j
+            for j in result["jobs"]
+            if j["persistence_ratio"] == row["persistence_ratio"]
+            and j["hold_steps"] == row["hold_steps"]
+        ]
+        x = row["persistence_ratio"]
+        folds = [j["omega_star_ratio"] for j in jobs if j["omega_star_ratio"] is not None]
+        ends = [j["start_ratio"] + result["step_ratio"] * (levels - 1) for j in jobs]
+        ends = [e for e, j in zip(ends, jobs) if j["omega_star_ratio"] is None]
+        n = len(jobs)
+        ax.plot(
+            [x] * len(folds),
+            folds,
+            "v",
+            color="0.4",
+            mfc="none",
+            label=f"$L_p/L$ = {x:g}: fold, unfolded again ({len(folds)} of {n} seeds)",
+        )
+        ax.plot(
+            [x] * len(ends),
+            ends,
+            "^",
+            color="0.4",
+            label=f"$L_p/L$ = {x:g}: no fold up to here ({len(ends)} of {n})",
+        )
+    ax.axhline(1.0, color="k", lw=0.8, ls=":", label=r"eq. (6)")
+    ax.axhline(
+        result["model_omega_c_ratio"], color="k", lw=0.8, ls="--", label=r"bead model, $T = 0$"
+    )
+    ax.set(
+        xscale="log",
+        xlabel=r"$L_p/L$",
+        ylabel=r"$\omega^*/\omega_c$",
+        title=f"(f-1) N = {result['n_bonds']}",
+    )
+    ax.legend(fontsize=7)
+    ax_chi, ax_om = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    top = 0.0
+    for j in (result["jobs"][i] for i in shown_series(result)):
+        s = j["series"]
+        t = np.asarray(s["t"])
+        # smoothed over an eighth of a hold
+        window = max(1, int(round(len(t) * j["hold_time"] / (8 * max(t[-1], 1e-300)))))
+        chi = smoothed(np.asarray(s["chi"]), window)
+        label = f"seed {j['seed']}, hold {j['hold_steps']}"
+        ax_chi.plot(t, chi, lw=0.8, label=label)
+        ax_om.plot(t, s["omega_ratio"], lw=1.0, label=label)
+        top = max(top, float(np.max(chi[t > j["hold_time"]], initial=0.0)))
+        if j["fold_time"] is not None:
+            for a in (ax_chi, ax_om):
+                a.axvline(j["fold_time"], color=a.lines[-1].get_color(), lw=0.6, ls=":")
+    # the first hold starts from the straight rod; its transient is left out of the scale
+    ax_chi.set_ylim(-0.5 * top, 1.2 * top)
+    ax_chi.set(
+        ylabel=r"$\chi$ (rad/$\tau_0$)",
+        title=f"(f-2, f-3) $L_p/L$ = {result['config']['series_ratio']:g}",
+    )
+    ax_om.set(xlabel=r"$t$ ($\tau_0$)", ylabel=r"$\omega/\omega_c$")
+    ax_chi.legend(fontsize=7)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def shown_series(result: dict) -> list[int]:
+    """Indices of the jobs drawn in (f-2), (f-3): the first seed of each hold at
+    `series_ratio`."""
+    shown, holds = [], set()
+    for i, j in enumerate(result["jobs"]):
+        if j["persistence_ratio"] == result["config"]["series_ratio"]:
+            if j["hold_steps"] not in holds:
+                holds.add(j["hold_steps"])
+                shown.append(i)
+    return shown
+
+
+def compact(result: dict, every: int = 20, every_shown: int = 2, digits: int = 5) -> dict:
+    """The result with the time series thinned (every `every`-th frame, every
+    `every_shown`-th for the jobs drawn in (f-2), (f-3)) and rounded to `digits`
+    significant digits, to keep the JSON small."""
+    out = dict(result, jobs=[])
+    shown = shown_series(result)
+    for i, j in enumerate(result["jobs"]):
+        k = every_shown if i in shown else every
+        series = {
+            key: [float(f"{v:.{digits}g}") for v in values[::k]]
+            for key, values in j["series"].items()
+        }
+        out["jobs"].append(dict(j, series=series, series_every_frames=k))
+    return out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser.add_argument(
+        "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
+    )
+    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
+    args = parser.parse_args(argv)
+    protocol = "paper" if args.paper_protocol else ("quick" if args.quick else "default")
+    result = run(args.quick, args.out, protocol)
+    print(json.dumps(result["statistics"], indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+"""Quick modes of the thermal studies, Fig. 1(e) and 1(f), asserting the physics each shows.
+
+Both runs have fixed seeds, so they are deterministic on a given platform; the
+tolerances below are set by the physics (how large the effect is against the spread
+between seeds), not by run-to-run noise.
+"""
+
+import importlib.util
+import pathlib
+
+import numpy as np
+
+
+STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_fig1e_thermal_hysteresis_quick(tmp_path):
+    # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
+    r = _load("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
+    assert not r["failed_seeds"]
+    levels = {(x["branch"], x["omega_ratio"]): x["seeds"] for x in r["levels"]}
+    states = {k: {s["state"] for s in v} for k, v in levels.items()}
+    # the up-sweep starts twirling and ends overwhirled, and the down-sweep ends twirling
+    # again: the loop closes, so overwhirling below the up-sweep's transition is
+    # metastability, not a rod that cannot unfold
+    assert states[("up", 0.9)] == {"twirling"}
+    assert states[("up", 1.5)] == {"overwhirling"}
+    assert states[("down", 0.7)] == {"twirling"}
+    # hysteresis: at some omega every seed's down-sweep is overwhirled where every
+    # seed's up-sweep was still twirling
+    both = r["loop"]["hysteresis_levels"]
+    assert both
+    for w in both:
+        up, down = levels[("up", w)], levels[("down", w)]
+        # the branches differ in the observables themselves, not only in the label:
+        # chi jumps up (the whirl of the folded rod is ~10x faster) and the base torque
+        # drops (by about 20 % at N = 10); factor 3 and 5 % leave room for thermal scatter
+        assert min(s["chi"] for s in down) > 3 * max(s["chi"] for s in up)
+        assert max(s["base_torque"] for s in down) < 0.95 * min(s["base_torque"] for s in up)
+    assert r["dt_over_max_stable_step"] > 10  # far beyond the explicit scheme's limit
+    assert (tmp_path / "fig1e_thermal_hysteresis.png").exists()
+
+
+def test_fig1f_transition_frequency_quick(tmp_path):
+    # N = 10: four seeds at L_p/L = 10 and two at 1e3, omega raised by omega_c/100 per
+    # hold of 300 steps (about four bending relaxation times).
+    r = _load("fig1f_transition_frequency").run(quick=True, out=str(tmp_path))
+    stats = {s["persistence_ratio"]: s for s in r["statistics"]}
+    flexible, stiff = stats[10.0], stats[1000.0]
+    for s in (flexible, stiff):
+        # every ramp started below its transition and every rod folded
+        assert s["censored"] == 0 and s["folded_at_start"] == 0
+    assert not any(j["failed"] for j in r["jobs"])
+    # omega* of the flexible rod lies below the T = 0 threshold of the same bead model
+    # (1.09 x eq. 6 at N = 10) by more than two standard errors of the seed mean
+    mean, sem = flexible["omega_star_ratio_mean"], flexible["omega_star_ratio_sem"]
+    assert mean + 2 * sem < r["model_omega_c_ratio"]
+    # the lowering is thermal: with the same hold, the stiff rod (thermal bend angles
+    # ten times smaller) goes over only above the T = 0 threshold, delayed by the finite
+    # hold, and above every flexible seed
+    assert stiff["omega_star_ratio_mean"] > r["model_omega_c_ratio"]
+    assert min(stiff["omega_star_ratio_values"]) > max(flexible["omega_star_ratio_values"])
+    # after the fold the rods stay overwhirled (L_p/L = 10 is above the washed-out range)
+    assert flexible["unfolded_after_mean"] < 0.1
+    assert all(
+        np.isfinite(v["dt_over_limit"]) and v["dt_over_limit"] > 10
+        for v in r["step_limits"].values()
+    )
+    assert (tmp_path / "fig1f_transition_frequency.png").exists()
