@@ -14,6 +14,10 @@ from ._energy import (
     strains as strains,
     twist_density as twist_density,
 )
+from ._equilibrium import (
+    clamped_chain_statistics as clamped_chain_statistics,
+    stationary_covariance as stationary_covariance,
+)
 from ._frames import (
     AbstractFrame as AbstractFrame,
     curvature_binormals as curvature_binormals,

@@ -91,6 +91,9 @@ class ChunkReport:
     steps: int
 
 
+KICK = 0.1  # largest thermal displacement of a bead per implicit step (a)
+
+
 def _drive_scale(rod: Rod) -> float:
     """Largest |omega| the drive reaches (mu0 k_BT / a^2)."""
     drive = rod.drive
@@ -108,10 +111,14 @@ def thermal_step(
 
     - explicit: `safety` x the stability limit 2 / (spectral radius of the drift
       Jacobian), `rodsde.max_stable_step`; a requested `dt` above the limit is refused.
-    - implicit: stable at any step, so the step is set by the slow dynamics that must
-      be resolved: 2 `safety` / max(|omega|, omega_c), i.e. at most one radian of drive
-      rotation per step with the default safety (the whirling rates chi and the growth
-      rates are 1e-3 ... 1e-1 of omega_c), and never below the explicit limit.
+    - implicit: stable at any step, so the step is set by what must be resolved:
+      2 `safety` / max(|omega|, omega_c), at most one radian of drive rotation per step
+      with the default safety (the whirling rates chi and the growth rates are
+      1e-3 ... 1e-1 of omega_c), and at most `KICK`^2 / (2 mu0 k_BT), so that the
+      thermal displacement of a bead per step, sqrt(2 mu0 k_BT dt), stays below
+      `KICK` = 0.1 bond lengths (larger kicks stretch the bonds, see
+      `LinearlyImplicitEulerMaruyama`); never below the explicit limit. The kick bound
+      is the tighter one for L_p/L below about 200 (at N = 30).
 
     Returns a dict with `dt`, `dt_stability_limit`, `dt_over_limit` and `rule`.
     """
@@ -132,8 +139,15 @@ def thermal_step(
                 rod.n_bonds, bend / rod.n_bonds, float(rod.rotational_mobility)
             )
             scale = max(_drive_scale(rod), omega_c)
-            dt = max(2 * safety / scale, limit)
-            rule = f"{2 * safety:g} / max(|omega|, omega_c)"
+            drive_bound = 2 * safety / scale
+            temperature = float(rod.temperature)
+            kick_bound = KICK**2 / (2 * temperature) if temperature > 0 else np.inf
+            if drive_bound <= kick_bound:
+                dt, rule = drive_bound, f"{2 * safety:g} / max(|omega|, omega_c)"
+            else:
+                dt, rule = kick_bound, f"thermal kick sqrt(2 mu0 k_BT dt) = {KICK:g} a"
+            if dt < limit:
+                dt, rule = limit, "explicit stability limit"
         else:
             rule = "given"
     else:

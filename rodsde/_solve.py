@@ -8,6 +8,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
@@ -122,6 +123,21 @@ def solve_deterministic(
       frame, and the solver's steps grow by an order of magnitude. Rods without
       intrinsic curvature only (the dynamics must be invariant under rotations about x).
     """
+    rotation = jnp.asarray(frame_rotation, dtype=float)
+    if not isinstance(rotation, jax.core.Tracer):
+        if rotation.shape != () or not np.isfinite(float(rotation)):
+            raise ValueError(
+                f"frame_rotation must be a finite scalar (rad/tau0), got {frame_rotation!r}."
+            )
+        curved = not isinstance(rod.intrinsic_strain, jax.core.Tracer) and bool(
+            np.any(np.asarray(rod.intrinsic_strain)[:2] != 0)
+        )
+        if float(rotation) != 0 and curved:
+            raise ValueError(
+                "frame_rotation must be 0 for a rod with intrinsic curvature "
+                "(intrinsic_strain[:2] != 0): its dynamics is not invariant under "
+                "rotations about x."
+            )
     # Numbers become arrays, so that new values reuse the compiled solve.
     return _solve_deterministic(
         rod,
@@ -132,7 +148,7 @@ def solve_deterministic(
         None if dt0 is None else jnp.asarray(dt0, dtype=float),
         max_steps,
         default_ode_solver() if solver is None else solver,
-        jnp.asarray(frame_rotation, dtype=float),
+        rotation,
     )
 
 

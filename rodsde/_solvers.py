@@ -108,9 +108,12 @@ class LinearlyImplicitEulerMaruyama(_AbstractRodSolver):
 
     What it gets wrong at large steps: a mode with lambda dt >> 1 relaxes in one step
     and its stationary variance is reduced by 1/(1 + lambda dt / 2) (bond-length and
-    short-wavelength twist fluctuations are damped); modes with lambda dt << 1 (the
-    bending modes that set the end-point fluctuations, whirling and the transition) are
-    sampled correctly to O(lambda dt).
+    short-wavelength twist fluctuations are damped, see `rodsde.stationary_covariance`);
+    modes with lambda dt << 1 (the bending modes that set the end-point fluctuations,
+    whirling and the transition) are sampled correctly to O(lambda dt). The linear J
+    also misses the bond stretching |kick|^2 / 2 that the step's own noise causes (a
+    bead moves by sqrt(2 mu0 k_BT dt) per step), so bonds are sampled too long by
+    O(dt); `rodsde.thermal_step` keeps that kick below a tenth of a bond.
 
     `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
     energies that are not local along the chain (intrinsic curvature), where the

@@ -67,6 +67,10 @@ class Config:
     - `after_steps`: steps run after the fold is detected (for the time series).
     - `compute_omega_c`: compute the bead model's T = 0 omega_c (else the table).
     - `fold_window`: saved frames over which the extension is smoothed for the fold test.
+    - `explicit`: `GeometricEulerMaruyama` instead of `LinearlyImplicitEulerMaruyama`.
+    - `refine`: the solver steps at dt / refine, every step count above multiplied by
+      refine (the same holds, chunks and frames in time), for comparing schemes and
+      steps.
     """
 
     n_bonds: int
@@ -79,6 +83,8 @@ class Config:
     compute_omega_c: bool
     series_ratio: float  # L_p/L whose chi(t), omega(t) go in panels (f-2), (f-3)
     fold_window: int = 20
+    explicit: bool = False
+    refine: int = 1
 
 
 def _jobs(ratios_starts, seeds, hold_steps):
@@ -147,12 +153,21 @@ def _params(n, ratio):
 
 
 def make_rod(n: int, job: Job, levels: int) -> tuple[rs.Rod, float]:
-    """Thermal rod with the job's ramp as a `StepDrive`, and its step dt (tau0)."""
+    """Thermal rod with the job's ramp as a `StepDrive`, and the step unit
+    dt = DT_OMEGA / omega_c (tau0) in which holds are counted."""
     params = _params(n, job.persistence_ratio)
     dt = DT_OMEGA / params.omega_c
     omegas = params.omega_c * (job.start + STEP * np.arange(levels))
     drive = rs.StepDrive(omegas, job.hold_steps * dt)
     return rs.Rod.from_reduced(params, thermal=True, drive=drive), dt
+
+
+def scheme(config: Config) -> tuple[rs.GeometricEulerMaruyama, int]:
+    """The solver and the number of its steps per step unit."""
+    if not (isinstance(config.refine, int) and config.refine >= 1):
+        raise ValueError(f"refine must be an integer >= 1, got {config.refine!r}.")
+    solver = rs.GeometricEulerMaruyama() if config.explicit else rs.LinearlyImplicitEulerMaruyama()
+    return solver, config.refine
 
 
 def _frames(rod, ts, ys):
@@ -175,11 +190,10 @@ def _frames(rod, ts, ys):
 
 
 @eqx.filter_jit
-def advance(rods, ys, t0s, dts, keys, n_steps: int, save_every: int):
-    """`n_steps` steps of every slot (vmapped over all array arguments, shape `(slots,)`):
-    saved times (slots, frames), last states (slots, state), frame observables
-    (slots, frames, 6), see `_frames`."""
-    solver = rs.LinearlyImplicitEulerMaruyama()
+def advance(rods, ys, t0s, dts, keys, n_steps: int, save_every: int, solver):
+    """`n_steps` steps of `solver` for every slot (vmapped over all array arguments,
+    shape `(slots,)`): saved times (slots, frames), last states (slots, state), frame
+    observables (slots, frames, 6), see `_frames`."""
 
     def one(rod, y, t0, dt, key):
         sol = rs.solve_thermal(rod, y, t0, n_steps, dt, key, save_every=save_every, solver=solver)
@@ -242,6 +256,7 @@ def run_jobs(config: Config, progress=print) -> list[dict]:
     for job in config.jobs:
         if job.hold_steps % config.chunk_steps:
             raise ValueError(f"hold_steps {job.hold_steps} not a multiple of chunk_steps.")
+    solver, refine = scheme(config)
     slots = min(config.slots, len(queue))
     traces = [None] * slots
     done = {}
@@ -255,14 +270,24 @@ def run_jobs(config: Config, progress=print) -> list[dict]:
         dts.append(dt)
         keys.append(jax.random.PRNGKey(job.seed))
     rods, ys = _stack(rods), jnp.stack(ys)
-    t0s, dts = jnp.asarray(t0s, float), jnp.asarray(dts, float)
+    units = np.asarray(dts, float)  # holds are counted in these; the solver takes dt/refine
+    t0s, dts = jnp.asarray(t0s, float), jnp.asarray(units / refine)
     keys = jnp.stack(keys)
     for i in range(slots):
         index, job = queue.pop(0)
-        traces[i] = (index, _Trace(job, float(dts[i]), _params(n, job.persistence_ratio).omega_c))
+        traces[i] = (index, _Trace(job, float(units[i]), _params(n, job.persistence_ratio).omega_c))
     chunk, wall = 0, time.perf_counter()
     while any(t is not None for t in traces):
-        ts, ylast, frames = advance(rods, ys, t0s, dts, keys, config.chunk_steps, config.save_every)
+        ts, ylast, frames = advance(
+            rods,
+            ys,
+            t0s,
+            dts,
+            keys,
+            config.chunk_steps * refine,
+            config.save_every * refine,
+            solver,
+        )
         ts, frames = np.asarray(ts), np.asarray(frames)
         ys, t0s = ylast, jnp.asarray(ts[:, -1])
         chunk += 1
@@ -296,7 +321,7 @@ def run_jobs(config: Config, progress=print) -> list[dict]:
                 rods = _set(rods, i, rod)
                 ys = ys.at[i].set(rs.twirling_state(rod))
                 t0s = t0s.at[i].set(0.0)
-                dts = dts.at[i].set(dt)
+                dts = dts.at[i].set(dt / refine)
                 keys = keys.at[i].set(jax.random.PRNGKey(job.seed))
                 traces[i] = (index, _Trace(job, dt, _params(n, job.persistence_ratio).omega_c))
     return [done[i] for i in range(len(config.jobs))]
@@ -397,11 +422,16 @@ def step_limits(config: Config) -> dict:
     for ratio in sorted({j.persistence_ratio for j in config.jobs}):
         params = _params(config.n_bonds, ratio)
         rod = rs.Rod.from_reduced(params, thermal=True)
-        dt = DT_OMEGA / params.omega_c
+        dt = DT_OMEGA / params.omega_c / scheme(config)[1]
         if config.compute_omega_c:
             limit, how = rs.max_stable_step(rod, rs.twirling_state(rod)), "max_stable_step"
         else:
             limit, how = 1.0 / (2 * params.rotational_mobility * params.twist_modulus), "estimate"
+        if config.explicit and dt > limit:
+            raise ValueError(
+                f"refine = {config.refine} gives dt = {dt:.3g} tau0 at "
+                f"L_p/L = {ratio:g}, above the explicit stability limit {limit:.3g} tau0."
+            )
         out[f"{ratio:g}"] = dict(dt=dt, max_stable_step=limit, dt_over_limit=dt / limit, how=how)
     return out
 
@@ -420,6 +450,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
     "quick"), write the JSON and PNG to `out`, return the JSON's content."""
     config = config or preset(protocol or ("quick" if quick else "default"))
     wall = time.perf_counter()
+    limits = step_limits(config)  # refuses an unstable explicit step before running
     jobs = run_jobs(config)
     wall_runs = time.perf_counter() - wall
     result = dict(
@@ -428,10 +459,11 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         dt_omega_c=DT_OMEGA,
         step_ratio=STEP,
         fold_extension=FOLD_EXTENSION,
-        solver="LinearlyImplicitEulerMaruyama",
+        solver=type(scheme(config)[0]).__name__,
+        dt_per_unit=scheme(config)[1],
         config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
         model_omega_c_ratio=model_omega_c_ratio(config),
-        step_limits=step_limits(config),
+        step_limits=limits,
         statistics=statistics(jobs),
         jobs=jobs,
         wall_time_runs_s=wall_runs,

@@ -33,8 +33,8 @@ def test_stiff_jacobian_holds_the_stiff_spectrum(getkey):
     rod = rs.Rod.from_reduced(params)
     r, theta = random_configuration(rod, getkey(), alpha=1.0, noise=1e-3)
     y = rod.pack(r, theta - rod.drive.phase(0.0))
-    cheap = np.asarray(rs.stiff_jacobian(rod, 0.0, y))
-    full = np.asarray(jax.jacfwd(lambda z: rod.drift(0.0, z))(y))
+    cheap = np.asarray(eqx.filter_jit(rs.stiff_jacobian)(rod, 0.0, y))
+    full = np.asarray(jax.jit(jax.jacfwd(lambda z: rod.drift(0.0, z)))(y))
     radius = np.abs(np.linalg.eigvals(full)).max()
     assert np.abs(np.linalg.eigvals(full - cheap)).max() < 1e-2 * radius
     top = lambda m: np.sort(np.abs(np.linalg.eigvals(m)))[-5:]  # noqa: E731

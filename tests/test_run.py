@@ -216,6 +216,21 @@ def test_implicit_thermal_run_chooses_and_records_its_step(tmp_path):
         assert np.all(np.isfinite(ds["positions"].values))
 
 
+@pytest.mark.parametrize("ratio, rule", [(10.0, "thermal kick"), (1e3, "omega_c")])
+def test_implicit_step_keeps_the_thermal_kick_small(ratio, rule):
+    # N = 10: at L_p/L = 10, 1/omega_c = 0.037 tau0 would move a bead by
+    # sqrt(2 dt) = 0.27 a per step; the step is cut to a kick of 0.1 a. At L_p/L = 1e3
+    # 1/omega_c = 3.7e-4 tau0 (a kick of 0.027 a) is kept.
+    params = rs.ReducedParameters.from_omega_ratio(10, ratio, 0.5)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    step = rs.thermal_step(rod, rs.twirling_state(rod), "implicit")
+    assert rule in step["rule"]
+    kick = np.sqrt(2 * step["dt"])
+    assert kick <= 0.1 * (1 + 1e-12)
+    assert step["dt"] == pytest.approx(min(1 / params.omega_c, 0.005))
+    assert step["dt_over_limit"] > 5
+
+
 def test_unknown_scheme_is_refused():
     with pytest.raises(ValueError, match="scheme must be one of"):
         rs.RunConfig(t_end=1.0, scheme="rk4")

@@ -24,6 +24,19 @@ def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
     assert rate == pytest.approx(gamma, rel=0.03)
 
 
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_rotating_frame_refuses_bad_rate(bad):
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+    with pytest.raises(ValueError, match="frame_rotation must be a finite scalar"):
+        rs.solve_deterministic(rod, rs.straight(rod), jnp.array([0.0, 1.0]), frame_rotation=bad)
+
+
+def test_rotating_frame_refuses_intrinsic_curvature():
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, intrinsic_strain=(0.1, 0.0, 0.0))
+    with pytest.raises(ValueError, match="intrinsic curvature"):
+        rs.solve_deterministic(rod, rs.straight(rod), jnp.array([0.0, 1.0]), frame_rotation=2.0)
+
+
 def test_rotating_frame_gives_the_lab_trajectory(getkey):
     # The dynamics is invariant under rotations about the axis, so integrating in a
     # frame turning at any rate and turning back reproduces the lab-frame solution.

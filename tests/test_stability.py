@@ -24,7 +24,7 @@ def test_spectrum_does_not_depend_on_reference_frame():
     jac_lab = rs.stability_jacobian(rod)  # computed in the lab frame
     idx = np.concatenate([rod.free, 3 * rod.n_beads + np.arange(1, rod.n_bonds)])
     y = rs.twirling_fixed_point(rod)
-    jac_tr = jax.jacfwd(lambda z: rod.drift(0.0, z))(y)[np.ix_(idx, idx)]
+    jac_tr = jax.jit(jax.jacfwd(lambda z: rod.drift(0.0, z)))(y)[np.ix_(idx, idx)]
     ev_lab = np.sort_complex(np.linalg.eigvals(np.asarray(jac_lab)))
     ev_tr = np.sort_complex(np.linalg.eigvals(np.asarray(jac_tr)))
     np.testing.assert_allclose(ev_lab, ev_tr, rtol=1e-8, atol=1e-8 * np.abs(ev_lab).max())

@@ -71,6 +71,136 @@ def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     check(omega3**2, 1 / twist, 0.02)
 
 
+def _linear_sample(rod, y0, cov, key, n):
+    """`n` states y0 + x, x Gaussian with covariance `cov` (zero on held coordinates)."""
+    active = np.nonzero(np.diag(cov) > 0)[0]
+    chol = np.linalg.cholesky(cov[np.ix_(active, active)])
+    z = np.asarray(jax.random.normal(key, (n, active.size)))
+    x = np.zeros((n, rod.state_size))
+    x[:, active] = z @ chol.T
+    return jnp.asarray(y0)[None] + jnp.asarray(x)
+
+
+def _chain_observables(rod, ys):
+    """Per saved frame (runs, frames): end transverse (y_N^2 + z_N^2), end extension
+    x_N - x_0, end tilt 1 - t_(N-1) . x, the lengths of the free bonds, and per interior
+    bead 1 - cos(phi) and Omega_3."""
+    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
+    psi = ys[..., 3 * rod.n_beads :]
+    t = jax.vmap(jax.vmap(rs.tangents))(r)
+    return dict(
+        end_transverse=r[..., -1, 1] ** 2 + r[..., -1, 2] ** 2,
+        end_extension=r[..., -1, 0] - r[..., 0, 0],
+        end_tilt=1 - t[..., -1, 0],
+        bond=jnp.linalg.norm(jnp.diff(r[..., 1:, :], axis=-2), axis=-1),
+        bend=1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1),
+        twist=jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi),
+    )
+
+
+def _quadratic(rod, cov, rows):
+    """Sum over `rows` of w^T cov w, each w given as (index, coefficient) pairs."""
+    total = 0.0
+    for row in rows:
+        w = np.zeros(rod.state_size)
+        for i, c in row:
+            w[i] += c
+        total += w @ cov @ w
+    return total
+
+
+@pytest.mark.parametrize("scheme", ["implicit", pytest.param("explicit", marks=pytest.mark.slow)])
+def test_slow_observables_at_the_offered_step(getkey, scheme):
+    # Undriven clamped chain, N = 6, L_p/L = 100, at the step `thermal_step` offers
+    # (implicit: 1/omega_c, 15 x the explicit limit here; explicit: half the limit).
+    # The end-point fluctuations live in the slowest bending mode (lambda_1 dt = 0.02
+    # for the implicit step) and come out right; local bend and twist fluctuations live
+    # in stiff modes and are damped by the implicit step, by the factor the scheme's
+    # linear-noise theory (`stationary_covariance`) gives. References: the exact
+    # discrete-chain averages, times that factor. Errors: 32 runs from Gaussian starts
+    # drawn from the linearised equilibrium, ~50 slowest relaxation times each;
+    # tolerance 4 standard errors plus 2 % (scheme bias on the slow mode and the
+    # nonlinearity of the factor, both O(L / L_p) = 1 %).
+    n, bend = 6, 600.0
+    rod = _undriven_chain(bend, 2 * bend, n_bonds=n)
+    y0 = rs.straight(rod)
+    dt = rs.thermal_step(rod, y0, scheme)["dt"]
+    exact = rs.stationary_covariance(rod, y0)
+    sampled = rs.stationary_covariance(rod, y0, dt, scheme)
+    n3 = 3 * rod.n_beads
+    rows = dict(
+        end_transverse=[[(3 * n + c, 1.0)] for c in (1, 2)],
+        end_tilt=[[(3 * n + c, 1.0), (3 * (n - 1) + c, -1.0)] for c in (1, 2)],
+        bend=[
+            [(3 * (i + 1) + c, 1.0), (3 * i + c, -2.0), (3 * (i - 1) + c, 1.0)]
+            for i in range(1, n)
+            for c in (1, 2)
+        ],
+        twist=[[(n3 + i, 1.0), (n3 + i - 1, -1.0)] for i in range(1, n)],
+        shortening=[
+            [(3 * (k + 1) + c, 1.0), (3 * k + c, -1.0)] for k in range(1, n) for c in (1, 2)
+        ],
+    )
+    factor = {k: _quadratic(rod, sampled, v) / _quadratic(rod, exact, v) for k, v in rows.items()}
+    assert abs(factor["end_transverse"] - 1) < 0.015
+    if scheme == "implicit":
+        # what the large step gets wrong: stiff-mode fluctuations are damped
+        assert factor["bend"] < 0.6 and factor["twist"] < 0.3
+    truth = rs.clamped_chain_statistics(n, bend, float(rod.stretch_modulus), 2 * bend)
+    slowest = 9.45  # 1/tau0, the slowest rate of stiff_jacobian here (twice degenerate)
+    n_steps = 4 * round(12.5 / (slowest * dt))  # ~50 relaxation times
+    key, start_key = jax.random.split(getkey())
+    starts = _linear_sample(rod, y0, exact, start_key, 32)
+    solver = rs.LinearlyImplicitEulerMaruyama() if scheme == "implicit" else None
+    save_every = n_steps // 500
+    run = eqx.filter_vmap(
+        lambda y, k: (
+            rs.solve_thermal(
+                rod,
+                y,
+                jnp.asarray(0.0),
+                n_steps,
+                jnp.asarray(dt),
+                k,
+                save_every=save_every,
+                solver=solver,
+            ).ys
+        )
+    )
+    ys = run(starts, jax.random.split(key, 32))
+    obs = _chain_observables(rod, ys[:, ys.shape[1] // 10 :])
+
+    def check(name, expected, rtol=0.02):
+        samples = obs[name].reshape(obs[name].shape[0], -1)  # (runs, frames x sites)
+        per_run = np.mean(np.asarray(samples), axis=1)
+        mean, err = per_run.mean(), per_run.std(ddof=1) / np.sqrt(len(per_run))
+        assert abs(mean - expected) < 4 * err + rtol * abs(expected), (name, mean, expected, err)
+        return mean, err
+
+    check("end_transverse", truth["end_transverse"])
+    check("end_tilt", truth["end_tilt"] * factor["end_tilt"])
+    bend_mean, _ = check("bend", truth["bend"] * factor["bend"])
+    check("twist", 0.0, 0.0)  # <Omega_3> = 0: no spurious twist drift
+    obs["twist"] = obs["twist"] ** 2
+    check("twist", truth["twist"] * factor["twist"])
+    # Bond lengths: exactly <b> = 1 + 2/K. A step's noise kick stretches the bonds
+    # geometrically (by |transverse kick|^2 / 2), which the stiff stretch mode undoes
+    # within the step; the linearly implicit step undoes it only at the next step, so it
+    # samples the bonds too long, by O(dt) (here 5e-4 a, 27 standard errors).
+    k = float(rod.stretch_modulus)
+    excess, err = check("bond", 1 + 2 / k, rtol=2e-3)
+    excess -= 1 + 2 / k
+    if scheme == "implicit":
+        assert 10 * err < excess < 1e-3
+    else:
+        assert abs(excess) < 4 * err
+    # thermal shortening n - <x_N - x_0>: the bonds' tilts, less that excess
+    obs["shortening"] = n - obs.pop("end_extension")
+    check("shortening", (n - truth["end_extension"]) * factor["shortening"] - (n - 1) * excess)
+    if scheme == "implicit":
+        assert bend_mean < 0.8 * truth["bend"]  # the damping is seen, not only predicted
+
+
 def test_short_time_diffusion_matches_mobility(getkey):
     # <dr dr^T> over one step = 2 k_BT mu_eff dt (plus O(dt^2) drift).
     rod = _undriven_chain(n_bonds=5)
