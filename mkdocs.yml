@@ -85,3 +85,4 @@ nav:
       - Observables: api/observables.md
       - Results files and runs: api/io.md
       - Linear stability: api/stability.md
+      - Equilibrium: api/equilibrium.md

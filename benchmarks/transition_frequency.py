@@ -1,23 +1,28 @@
 """Benchmark: omega* of Fig. 1(f) from the linearly implicit scheme against small-step
 Euler-Maruyama, and the wall time each needs.
 
-Case: N = 10, L_p/L = 10, C/A = 2, Rotne-Prager, clamped base, k_BT = 1; the protocol of
-`studies/fig1f_transition_frequency.py --quick` at that stiffness (ramp from 0.88
-omega_c, raised by omega_c/100 every hold of 300 x 0.8/omega_c = 9.0 tau0, omega* at the
-fold of the smoothed extension), `--seeds` seeds per scheme in one vmapped batch.
+Cases: N = 10, C/A = 2, Rotne-Prager, clamped base, k_BT = 1, at L_p/L = 1e3 (stiff: the
+implicit scheme's regime) and/or 10 (flexible: its thermal kicks are large); the
+protocol of `studies/fig1f_transition_frequency.py --quick` (omega raised by
+omega_c/100 every hold of 300 x 0.8/omega_c, from 1.12 resp. 0.88 omega_c; omega* at
+the fold of the smoothed extension), `--seeds` seeds per scheme in one vmapped batch.
 
 - implicit: `LinearlyImplicitEulerMaruyama` at dt = 0.8/omega_c (the study's step).
 - explicit: `GeometricEulerMaruyama` at dt = 0.8/omega_c / m, with the integer m chosen
   so that dt <= `--safety` x `rodsde.max_stable_step` (0.5 by default).
+- optional step checks: the implicit scheme at dt / m (`--implicit-refine m ...`) and
+  the explicit one at half its step (`--explicit-half-step`).
 
 Both schemes integrate the same holds, frames and fold test, so they differ only in
 the step and the noise realisation: omega* is compared as a distribution over seeds
-(mean, standard error, and the difference of the means over its standard error).
-Wall times are `time.perf_counter` seconds of the whole ramp of every seed, after a
-warm-up call that compiles the integrator (its time is reported separately), on
-whatever the machine offers; the load average is recorded.
+(mean and standard error, and the difference of the means with its standard error).
+Wall times are `time.perf_counter` seconds of the whole ramp of every seed, Python
+bookkeeping included, after a warm-up call that compiles the integrator for the same
+shapes (its time, compilation plus one chunk, is reported separately). The load
+average is recorded.
 
-Usage: python benchmarks/transition_frequency.py [--seeds 8] [--out benchmarks/...]
+Usage: python benchmarks/transition_frequency.py [--persistence-ratio 1000 10]
+       [--seeds 8] [--implicit-refine 4] [--explicit-half-step]
 """
 
 import argparse
@@ -29,6 +34,8 @@ import os
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 import rodsde as rs
@@ -70,14 +77,37 @@ def _config(study, case, seeds: int, explicit: bool, refine: int, levels: int = 
     )
 
 
+def warm_up(study, config):
+    """One call of the study's integrator with the shapes and static arguments of the
+    run, so that the timed run does not include its compilation."""
+    solver, refine = study.scheme(config)
+    rods, ys, dts = [], [], []
+    for job in config.jobs:
+        rod, dt = study.make_rod(config.n_bonds, job, config.levels)
+        rods.append(rod)
+        ys.append(rs.twirling_state(rod))
+        dts.append(dt / refine)
+    keys = jnp.stack([jax.random.PRNGKey(job.seed) for job in config.jobs])
+    out = study.advance(
+        study._stack(rods),
+        jnp.stack(ys),
+        jnp.zeros(len(dts)),
+        jnp.asarray(dts),
+        keys,
+        config.chunk_steps * refine,
+        config.save_every * refine,
+        solver,
+    )
+    jax.block_until_ready(out)
+
+
 def run_scheme(study, case, seeds: int, explicit: bool, refine: int) -> dict:
     """omega* per seed and wall times for one scheme at dt = 0.8/omega_c / refine."""
     quiet = lambda *_: None  # noqa: E731
-    start = time.perf_counter()
-    # one level per seed: compiles the vmapped integrator for exactly these shapes
-    study.run_jobs(_config(study, case, seeds, explicit, refine, 1), progress=quiet)
-    warm = time.perf_counter() - start
     config = _config(study, case, seeds, explicit, refine)
+    start = time.perf_counter()
+    warm_up(study, config)
+    warm = time.perf_counter() - start
     start = time.perf_counter()
     jobs = study.run_jobs(config, progress=quiet)
     wall = time.perf_counter() - start

@@ -5,10 +5,12 @@ tolerances below are set by the physics (how large the effect is against the spr
 between seeds), not by run-to-run noise.
 """
 
+import dataclasses
 import importlib.util
 import pathlib
 
 import numpy as np
+import pytest
 
 
 STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
@@ -74,3 +76,16 @@ def test_fig1f_transition_frequency_quick(tmp_path):
         for v in r["step_limits"].values()
     )
     assert (tmp_path / "fig1f_transition_frequency.png").exists()
+
+
+def test_fig1f_refuses_an_unstable_explicit_step():
+    # the explicit comparison runs at dt / refine; too small a refine is refused before
+    # anything is integrated, naming the limit
+    study = _load("fig1f_transition_frequency")
+    quick = study.preset("quick")
+    with pytest.raises(ValueError, match="above the explicit stability limit"):
+        study.step_limits(dataclasses.replace(quick, explicit=True, refine=2))
+    with pytest.raises(ValueError, match="refine must be an integer >= 1"):
+        study.scheme(dataclasses.replace(quick, refine=0))
+    ok = study.step_limits(dataclasses.replace(quick, explicit=True, refine=80))
+    assert all(v["dt_over_limit"] < 1 for v in ok.values())
