@@ -17,6 +17,7 @@ def test_fixed_point_is_stationary():
     np.testing.assert_allclose(rod.drift(0.0, y), 0.0, atol=1e-9 * params.omega)
 
 
+@pytest.mark.slow  # the frames' agreement on the drift itself is in test_frames.py
 def test_spectrum_does_not_depend_on_reference_frame():
     # The lab and transport frames describe the same dynamics; near the x axis the
     # change of variables between them is smooth, so the spectra coincide.
