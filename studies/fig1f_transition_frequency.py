@@ -19,6 +19,7 @@ Writes fig1f_transition_frequency.png and .json to --out.
 import argparse
 import dataclasses
 import json
+import math
 import os
 import time
 
@@ -71,6 +72,10 @@ class Config:
     - `refine`: the solver steps at dt / refine, every step count above multiplied by
       refine (the same holds, chunks and frames in time), for comparing schemes and
       steps.
+    - `max_kick`: if > 0, a stiffness whose step would move a free bead by more than
+      `max_kick` (a) per step, sqrt(2 mu0 k_BT dt), runs with `refine` raised until it
+      does not (the bias of large kicks, see `rodsde.thermal_step`); jobs are run in
+      groups of equal refine.
     """
 
     n_bonds: int
@@ -85,6 +90,7 @@ class Config:
     fold_window: int = 20
     explicit: bool = False
     refine: int = 1
+    max_kick: float = 0.0
 
 
 def _jobs(ratios_starts, seeds, hold_steps):
@@ -245,6 +251,30 @@ class _Trace:
     @property
     def data(self):
         return np.concatenate(self.parts) if self.parts else np.zeros((0, 7))
+
+
+def refine_for(config: Config, ratio: float) -> int:
+    """`config.refine`, raised for L_p/L = `ratio` as `config.max_kick` requires."""
+    if config.max_kick <= 0:
+        return config.refine
+    unit = DT_OMEGA / _params(config.n_bonds, ratio).omega_c
+    return max(config.refine, math.ceil(2 * unit / config.max_kick**2 - 1e-9))
+
+
+def run_all(config: Config, progress=print) -> list[dict]:
+    """`run_jobs` for each group of jobs with the same `refine_for`; summaries in the
+    order of `config.jobs`."""
+    groups = {}
+    for i, job in enumerate(config.jobs):
+        groups.setdefault(refine_for(config, job.persistence_ratio), []).append(i)
+    done = {}
+    for refine, indices in sorted(groups.items()):
+        group = dataclasses.replace(
+            config, jobs=tuple(config.jobs[i] for i in indices), refine=refine, max_kick=0.0
+        )
+        for i, summary in zip(indices, run_jobs(group, progress)):
+            done[i] = dict(summary, refine=refine)
+    return [done[i] for i in range(len(config.jobs))]
 
 
 def run_jobs(config: Config, progress=print) -> list[dict]:
@@ -422,17 +452,25 @@ def step_limits(config: Config) -> dict:
     for ratio in sorted({j.persistence_ratio for j in config.jobs}):
         params = _params(config.n_bonds, ratio)
         rod = rs.Rod.from_reduced(params, thermal=True)
-        dt = DT_OMEGA / params.omega_c / scheme(config)[1]
+        refine = refine_for(config, ratio)
+        dt = DT_OMEGA / params.omega_c / refine
         if config.compute_omega_c:
             limit, how = rs.max_stable_step(rod, rs.twirling_state(rod)), "max_stable_step"
         else:
             limit, how = 1.0 / (2 * params.rotational_mobility * params.twist_modulus), "estimate"
         if config.explicit and dt > limit:
             raise ValueError(
-                f"refine = {config.refine} gives dt = {dt:.3g} tau0 at "
+                f"refine = {refine} gives dt = {dt:.3g} tau0 at "
                 f"L_p/L = {ratio:g}, above the explicit stability limit {limit:.3g} tau0."
             )
-        out[f"{ratio:g}"] = dict(dt=dt, max_stable_step=limit, dt_over_limit=dt / limit, how=how)
+        out[f"{ratio:g}"] = dict(
+            dt=dt,
+            refine=refine,
+            kick=math.sqrt(2 * dt),
+            max_stable_step=limit,
+            dt_over_limit=dt / limit,
+            how=how,
+        )
     return out
 
 
@@ -451,7 +489,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
     config = config or preset(protocol or ("quick" if quick else "default"))
     wall = time.perf_counter()
     limits = step_limits(config)  # refuses an unstable explicit step before running
-    jobs = run_jobs(config)
+    jobs = run_all(config)
     wall_runs = time.perf_counter() - wall
     result = dict(
         protocol=protocol or ("quick" if quick else "default"),
@@ -607,10 +645,20 @@ def main(argv=None):
     parser.add_argument(
         "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
     )
+    parser.add_argument(
+        "--max-kick",
+        type=float,
+        default=0.0,
+        help="largest thermal displacement of a bead per step (a); smaller steps where "
+        "needed, e.g. 0.1 (off by default: the documented run uses dt = 0.8/omega_c)",
+    )
     parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
     args = parser.parse_args(argv)
+    if args.max_kick < 0 or not math.isfinite(args.max_kick):
+        parser.error(f"--max-kick must be finite and >= 0, got {args.max_kick}")
     protocol = "paper" if args.paper_protocol else ("quick" if args.quick else "default")
-    result = run(args.quick, args.out, protocol)
+    config = dataclasses.replace(preset(protocol), max_kick=args.max_kick)
+    result = run(args.quick, args.out, protocol, config)
     print(json.dumps(result["statistics"], indent=1))
 
 
