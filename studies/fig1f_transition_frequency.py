@@ -498,7 +498,6 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         step_ratio=STEP,
         fold_extension=FOLD_EXTENSION,
         solver=type(scheme(config)[0]).__name__,
-        dt_per_unit=scheme(config)[1],
         config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
         model_omega_c_ratio=model_omega_c_ratio(config),
         step_limits=limits,

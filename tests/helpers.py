@@ -1,3 +1,6 @@
+import importlib.util
+import pathlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -57,3 +60,14 @@ def rotate(rod, r, theta, q):
     b2 = jnp.cross(t2, n2)
     theta2 = jnp.arctan2(jnp.sum(d1r * b2, -1), jnp.sum(d1r * n2, -1))
     return r2, same_branch(theta, theta2)
+
+
+STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
+
+
+def load_study(name):
+    """The study script `studies/<name>.py` as a module."""
+    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

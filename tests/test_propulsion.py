@@ -1,20 +1,14 @@
 """Fig. 2(b-d) quick mode: thrust of the overwhirling filament on a sliding base."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
-
-STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
+from .helpers import load_study
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    spec = importlib.util.spec_from_file_location("fig2_propulsion", STUDIES / "fig2_propulsion.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_study("fig2_propulsion")
     out = tmp_path_factory.mktemp("fig2_propulsion")
     r = module.run(quick=True, out=str(out))
     r["out"] = out

@@ -1,24 +1,13 @@
 """The quick mode of studies/sde_convergence.py: the thermal schemes converge on the rod
 at the orders they claim (strong 1/2 to 1 in the measured range, weak 1)."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
-
-STUDY = pathlib.Path(__file__).resolve().parent.parent / "studies" / "sde_convergence.py"
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("sde_convergence", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from .helpers import load_study
 
 
-study = _load()
+study = load_study("sde_convergence")
 
 
 @pytest.mark.parametrize("scheme", study.default_schemes())

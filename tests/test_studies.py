@@ -1,23 +1,12 @@
 """The studies' quick modes, asserting the physics each one shows."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 
-
-STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from .helpers import load_study
 
 
 def test_fig1_time_evolution_quick(tmp_path):
-    s = _load("fig1_time_evolution").run(quick=True, out=str(tmp_path))
+    s = load_study("fig1_time_evolution").run(quick=True, out=str(tmp_path))
     # exponential growth, then the fold: the end swings back towards the base, the
     # crankshaft frequency jumps up and the base torque drops below its twirling value
     assert s["growth_rate"] > 0
@@ -32,7 +21,7 @@ def test_fig1_time_evolution_quick(tmp_path):
 
 
 def test_omega_c_convergence_quick(tmp_path):
-    rows = _load("omega_c_convergence").run(quick=True, out=str(tmp_path))["rows"]
+    rows = load_study("omega_c_convergence").run(quick=True, out=str(tmp_path))["rows"]
     for hydro in (True, False):
         ratios = [r["ratio"] for r in rows if r["hydrodynamics"] == hydro]
         assert all(np.isfinite(ratios))
@@ -42,7 +31,7 @@ def test_omega_c_convergence_quick(tmp_path):
 
 
 def test_fig2a_growth_rate_quick(tmp_path):
-    (rod,) = _load("fig2a_growth_rate").run(quick=True, out=str(tmp_path))["rods"]
+    (rod,) = load_study("fig2a_growth_rate").run(quick=True, out=str(tmp_path))["rods"]
     for run in rod["runs"]:
         # the exponential phase of the nonlinear run is the linear instability
         assert run["fit_points"] >= 10
@@ -57,7 +46,7 @@ def test_fig2a_growth_rate_quick(tmp_path):
 
 
 def test_fig1g_stability_diagram_quick(tmp_path):
-    s = _load("fig1g_stability_diagram").run(quick=True, out=str(tmp_path), workers=1)
+    s = load_study("fig1g_stability_diagram").run(quick=True, out=str(tmp_path), workers=1)
     labels = s["labels"]  # [omega][alpha]: omega = (0.985, 1.015) omega_c, alpha = (0.1, 2.9)
     assert all(r["decided"] for r in s["runs"])
     # a nearly straight rod returns to twirling 1.5 % below the linear-stability
@@ -70,7 +59,7 @@ def test_fig1g_stability_diagram_quick(tmp_path):
 
 
 def test_hysteresis_zero_temperature_quick(tmp_path):
-    s = _load("hysteresis_zero_temperature").run(quick=True, out=str(tmp_path))
+    s = load_study("hysteresis_zero_temperature").run(quick=True, out=str(tmp_path))
     up = {lv["omega_ratio"]: lv for lv in s["up"]}
     down = {lv["omega_ratio"]: lv for lv in s["down"]}
     low, high = min(up), max(up)

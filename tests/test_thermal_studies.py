@@ -6,26 +6,16 @@ between seeds), not by run-to-run noise.
 """
 
 import dataclasses
-import importlib.util
-import pathlib
 
 import numpy as np
 import pytest
 
-
-STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from .helpers import load_study
 
 
 def test_fig1e_thermal_hysteresis_quick(tmp_path):
     # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
-    r = _load("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
+    r = load_study("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
     assert not r["failed_seeds"]
     levels = {(x["branch"], x["omega_ratio"]): x["seeds"] for x in r["levels"]}
     states = {k: {s["state"] for s in v} for k, v in levels.items()}
@@ -53,7 +43,7 @@ def test_fig1e_thermal_hysteresis_quick(tmp_path):
 def test_fig1f_transition_frequency_quick(tmp_path):
     # N = 10: four seeds at L_p/L = 10 and two at 1e3, omega raised by omega_c/100 per
     # hold of 300 steps (about four bending relaxation times).
-    r = _load("fig1f_transition_frequency").run(quick=True, out=str(tmp_path))
+    r = load_study("fig1f_transition_frequency").run(quick=True, out=str(tmp_path))
     stats = {s["persistence_ratio"]: s for s in r["statistics"]}
     flexible, stiff = stats[10.0], stats[1000.0]
     for s in (flexible, stiff):
@@ -81,7 +71,7 @@ def test_fig1f_transition_frequency_quick(tmp_path):
 def test_fig1f_refuses_an_unstable_explicit_step():
     # the explicit comparison runs at dt / refine; too small a refine is refused before
     # anything is integrated, naming the limit
-    study = _load("fig1f_transition_frequency")
+    study = load_study("fig1f_transition_frequency")
     quick = study.preset("quick")
     with pytest.raises(ValueError, match="above the explicit stability limit"):
         study.step_limits(dataclasses.replace(quick, explicit=True, refine=2))
@@ -94,7 +84,7 @@ def test_fig1f_refuses_an_unstable_explicit_step():
 def test_fig1f_kick_cap_refines_only_the_flexible_rods():
     # N = 10: dt = 0.8/omega_c is 0.030 tau0 at L_p/L = 10 (a kick sqrt(2 dt) = 0.24 a)
     # and 3.0e-4 at 1e3 (0.024 a); a 0.1 a cap refines the first by 6 and not the second
-    study = _load("fig1f_transition_frequency")
+    study = load_study("fig1f_transition_frequency")
     capped = dataclasses.replace(study.preset("quick"), max_kick=0.1)
     assert study.refine_for(capped, 10.0) == 6
     assert study.refine_for(capped, 1000.0) == 1
