@@ -6,16 +6,23 @@ between seeds), not by run-to-run noise.
 """
 
 import dataclasses
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from .helpers import load_study
+from .helpers import load_study, STUDIES
 
 
 def test_fig1e_thermal_hysteresis_quick(tmp_path):
     # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
-    r = load_study("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
+    # In a fresh process: inside the long test session, XLA's CPU compiler has crashed
+    # (segfault) compiling this study's integrator; run alone it has not.
+    script = STUDIES / "fig1e_thermal_hysteresis.py"
+    subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], check=True)
+    r = json.loads((tmp_path / "fig1e_thermal_hysteresis.json").read_text())
     assert not r["failed_seeds"]
     levels = {(x["branch"], x["omega_ratio"]): x["seeds"] for x in r["levels"]}
     states = {k: {s["state"] for s in v} for k, v in levels.items()}
