@@ -94,8 +94,8 @@ def solve_deterministic(
     y0: Float[Array, " state"],
     ts: Float[Array, " times"],
     *,
-    rtol: float = 1e-6,
-    atol: float = 1e-6,
+    rtol: Float[ArrayLike, ""] = 1e-6,
+    atol: Float[ArrayLike, ""] = 1e-6,
     dt0: Float[Array, ""] | None = None,
     max_steps: int = 200_000,
     solver: dfx.AbstractSolver | None = None,
@@ -138,13 +138,20 @@ def solve_deterministic(
                 "(intrinsic_strain[:2] != 0): its dynamics is not invariant under "
                 "rotations about x."
             )
-    # Numbers become arrays, so that new values reuse the compiled solve.
+    tolerances = []
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        value = jnp.asarray(value, dtype=float)
+        if not isinstance(value, jax.core.Tracer):
+            if value.shape != () or not (np.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(f"{name} must be a finite scalar > 0, got {value!r}.")
+        tolerances.append(value)
+    # Numbers become arrays, so that new values (tolerances included) reuse the
+    # compiled solve.
     return _solve_deterministic(
         rod,
         jnp.asarray(y0, dtype=float),
         jnp.asarray(ts, dtype=float),
-        rtol,
-        atol,
+        *tolerances,
         None if dt0 is None else jnp.asarray(dt0, dtype=float),
         max_steps,
         default_ode_solver() if solver is None else solver,

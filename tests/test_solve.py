@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -49,3 +50,33 @@ def test_rotating_frame_gives_the_lab_trajectory(getkey):
     lab = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9)
     turning = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9, frame_rotation=40.0)
     np.testing.assert_allclose(turning.ys, lab.ys, atol=1e-6)
+
+
+def test_new_tolerances_reuse_the_compiled_solve():
+    compiles = []
+
+    def listen(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(duration)
+
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+    y0, ts = rs.arc(rod, 0.3), jnp.array([0.0, 0.5])
+    loose = rs.solve_deterministic(rod, y0, ts, rtol=1e-4, atol=1e-4)
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        tight = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9)
+        jax.block_until_ready(tight.ys)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert not compiles
+    # the tolerances are used, not only accepted: the tight run takes more steps and
+    # both agree to the loose tolerance
+    assert int(tight.num_steps) > int(loose.num_steps)
+    np.testing.assert_allclose(tight.ys, loose.ys, atol=1e-3)
+
+
+@pytest.mark.parametrize("name, value", [("rtol", 0.0), ("atol", -1e-6), ("rtol", float("nan"))])
+def test_bad_tolerance_is_refused(name, value):
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+    with pytest.raises(ValueError, match=f"{name} must be a finite scalar > 0"):
+        rs.solve_deterministic(rod, rs.straight(rod), jnp.array([0.0, 1.0]), **{name: value})

@@ -36,7 +36,12 @@ def _ensemble(rod, y0, n_steps, dt, keys, save_every, solver=None):
 
 
 @pytest.mark.parametrize(
-    "solver", [rs.GeometricEulerMaruyama(), rs.LinearlyImplicitEulerMaruyama()]
+    "solver",
+    [
+        rs.GeometricEulerMaruyama(),
+        # at its own (large) step the implicit scheme is checked below
+        pytest.param(rs.LinearlyImplicitEulerMaruyama(), marks=pytest.mark.slow),
+    ],
 )
 def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     # Undriven clamped chain at k_BT = 1: each interior bead's turning angle phi has

@@ -18,8 +18,7 @@ from .helpers import load_study, STUDIES
 
 def test_fig1e_thermal_hysteresis_quick(tmp_path):
     # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
-    # In a fresh process: inside the long test session, XLA's CPU compiler has crashed
-    # (segfault) compiling this study's integrator; run alone it has not.
+    # Run as a user runs it, from the command line.
     script = STUDIES / "fig1e_thermal_hysteresis.py"
     subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], check=True)
     r = json.loads((tmp_path / "fig1e_thermal_hysteresis.json").read_text())
