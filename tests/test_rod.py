@@ -1,3 +1,4 @@
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -137,5 +138,7 @@ def test_ito_drift_generic_mobility_path(getkey, base):
     generic = random_rod(5, base=base, temperature=1.0, mobility=_MatrixOnlyRotnePrager())
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta)
-    np.testing.assert_allclose(generic.ito_drift(y), rod.ito_drift(y), atol=1e-14)
-    np.testing.assert_allclose(generic.drift(0.0, y), rod.drift(0.0, y), rtol=1e-12, atol=1e-12)
+    ito = eqx.filter_jit(lambda m, y: m.ito_drift(y))
+    drift = eqx.filter_jit(lambda m, y: m.drift(0.0, y))
+    np.testing.assert_allclose(ito(generic, y), ito(rod, y), atol=1e-14)
+    np.testing.assert_allclose(drift(generic, y), drift(rod, y), rtol=1e-12, atol=1e-12)

@@ -7,14 +7,13 @@ import rodsde as rs
 
 
 def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
-    # At omega = 0.9 omega_c a bent rod returns to twirling; once the fast modes have
-    # relaxed, R decays at the rate of the leading eigenvalue of the linearisation.
-    params = rs.ReducedParameters.from_omega_ratio(10, 1e3, 1.0)
+    # At omega = 0.9 omega_c of eq. (6) (0.83 of this bead model's threshold) a bent rod
+    # returns to twirling; once the fast modes have relaxed, R decays at the rate of the
+    # leading eigenvalue of the linearisation.
+    params = rs.ReducedParameters.from_omega_ratio(10, 1e3, 0.9)
     rod = rs.Rod.from_reduced(params)
-    omega_c = rs.critical_frequency(rod).omega_c
-    gamma, _ = rs.growth_rate(rod, 0.9 * omega_c)
+    gamma, _ = rs.growth_rate(rod, params.omega)
     assert gamma < 0
-    rod = rs.Rod.from_reduced(rs.ReducedParameters(10, 1e3, omega=0.9 * omega_c))
     y0 = rs.twirling_state(rod, rs.arc(rod, 0.05))
     ts = jnp.linspace(0.0, 6.0 / abs(gamma), 61)
     sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-8, atol=1e-10)
