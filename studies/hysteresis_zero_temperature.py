@@ -116,7 +116,7 @@ def run(quick: bool, out: str) -> dict:
     linear = critical.omega_c / omega_c
     if quick:
         up = np.round(linear * np.array([0.95, 1.15]), 4)
-        down = up[::-1]
+        down = up[:1]  # from the folded rod at the top of the up-sweep
         hold, eps = 40.0 / chi_c, 0.15
     else:
         up = np.round(np.arange(0.90, 1.1601, 0.02), 3)

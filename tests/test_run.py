@@ -85,7 +85,7 @@ def test_failed_chunk_keeps_frames(tmp_path):
     params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.5)
     rod = rs.Rod.from_reduced(params, hydrodynamics=False)
     path = tmp_path / "f.nc"
-    config = rs.RunConfig(t_end=0.02, chunks=2, saves_per_chunk=2, rtol=1e-12, atol=1e-12)
+    config = rs.RunConfig(t_end=0.02, chunks=2, saves_per_chunk=2, rtol=1e-8, atol=1e-8)
     import rodsde._run as run_module
 
     original = run_module.solve_deterministic
@@ -201,9 +201,10 @@ def test_cli_run_writes_results_summary_and_figure(tmp_path):
 
 
 def test_implicit_thermal_run_chooses_and_records_its_step(tmp_path):
-    # N = 30, L_p/L = 1e3 at omega = 0.5 omega_c: the implicit scheme's step is set by
-    # the slow dynamics, 1 / omega_c, about 400x the explicit stability limit.
-    params = rs.ReducedParameters.from_omega_ratio(30, 1e3, 0.5)
+    # N = 10, L_p/L = 1e3 at omega = 0.5 omega_c: the implicit scheme's step is set by
+    # the slow dynamics, 1 / omega_c, about 45x the explicit stability limit (the ratio
+    # grows as N^2; at N = 30 see test_solvers).
+    params = rs.ReducedParameters.from_omega_ratio(10, 1e3, 0.5)
     rod = rs.Rod.from_reduced(params, thermal=True)
     config = rs.RunConfig(t_end=0.02, chunks=1, saves_per_chunk=2, scheme="implicit")
     rs.simulate(rod, rs.twirling_state(rod), config, tmp_path / "run.nc")
@@ -211,7 +212,7 @@ def test_implicit_thermal_run_chooses_and_records_its_step(tmp_path):
         assert ds.attrs["solver"] == "LinearlyImplicitEulerMaruyama"
         assert ds.attrs["dt"] <= 1 / params.omega_c
         assert ds.attrs["dt"] == pytest.approx(1 / params.omega_c, rel=0.05)
-        assert ds.attrs["dt_over_limit"] > 100
+        assert ds.attrs["dt_over_limit"] > 30
         assert "omega_c" in ds.attrs["dt_rule"]
         assert np.all(np.isfinite(ds["positions"].values))
 
