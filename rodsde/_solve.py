@@ -139,11 +139,11 @@ def solve_deterministic(
                 "rotations about x."
             )
     tolerances = []
-    for name, value in (("rtol", rtol), ("atol", atol)):
-        value = jnp.asarray(value, dtype=float)
+    for name, given in (("rtol", rtol), ("atol", atol)):
+        value = jnp.asarray(given, dtype=float)
         if not isinstance(value, jax.core.Tracer):
             if value.shape != () or not (np.isfinite(float(value)) and float(value) > 0):
-                raise ValueError(f"{name} must be a finite scalar > 0, got {value!r}.")
+                raise ValueError(f"{name} must be a finite scalar > 0, got {given!r}.")
         tolerances.append(value)
     # Numbers become arrays, so that new values (tolerances included) reuse the
     # compiled solve.
