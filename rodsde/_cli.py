@@ -274,11 +274,28 @@ def _critical(args) -> int:
     return 0
 
 
+def _host_tag() -> str:
+    """A short name for this machine's instruction set. XLA:CPU compiles for the host's
+    CPU features, and a cached program loaded on a CPU without them can die with
+    SIGILL, so machines that share a home directory must not share a cache."""
+    import hashlib
+    import platform
+
+    features = platform.machine() + platform.processor()
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line for line in f if line.startswith(("flags", "Features"))), "")
+        features += " ".join(sorted(flags.split(":", 1)[-1].split()))
+    except OSError:
+        pass
+    return hashlib.sha256(features.encode()).hexdigest()[:12]
+
+
 def _enable_compilation_cache():
     # Repeated commands reuse compiled code (e.g. the stability Jacobian).
     import jax
 
-    cache = os.path.join(os.path.expanduser("~"), ".cache", "rodsde", "jax")
+    cache = os.path.join(os.path.expanduser("~"), ".cache", "rodsde", "jax", _host_tag())
     try:
         os.makedirs(cache, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", cache)

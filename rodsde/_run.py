@@ -256,11 +256,15 @@ def simulate(
         ts, ys = np.asarray(sol.ts), np.asarray(sol.ys)
         keep = np.all(np.isfinite(ys), axis=1) & np.isfinite(ts)
         failed = bool(sol.result != dfx.RESULTS.successful) or not keep.all()
-        if not thermal and chunk > 0:
-            keep[0] = False  # the chunk's first frame is the previous chunk's last
         ts, ys = ts[keep], ys[keep]
+        # Observables of every saved frame, so that each chunk has the same shape and
+        # reuses one compilation; then drop the chunk's first frame, which is the
+        # previous chunk's last.
+        obs = observables(rod, ts, ys) if len(ts) else {}
+        if not thermal and chunk > 0 and keep[0]:
+            ts, ys = ts[1:], ys[1:]
+            obs = {k: v[1:] for k, v in obs.items()}
         if len(ts):
-            obs = observables(rod, ts, ys)
             positions = ys[:, : 3 * rod.n_beads].reshape(len(ts), rod.n_beads, 3)
             results.append(chunk, ts, positions, ys[:, 3 * rod.n_beads :], obs, float(sol.dt_last))
             y = jnp.asarray(ys[-1])
