@@ -1,3 +1,4 @@
+import contextlib
 import importlib.util
 import pathlib
 
@@ -71,3 +72,19 @@ def load_study(name):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@contextlib.contextmanager
+def count_compiles():
+    """Collects the durations of the XLA backend compilations run inside the block."""
+    compiles = []
+
+    def listen(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(duration)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield compiles
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)

@@ -9,6 +9,8 @@ import xarray as xr
 import rodsde as rs
 from rodsde._cli import main
 
+from .helpers import count_compiles
+
 
 def _thermal_rod():
     return rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
@@ -240,25 +242,19 @@ def test_unknown_scheme_is_refused():
 def test_later_chunks_reuse_the_first_chunks_compilation(tmp_path):
     # The solve and the observables are compiled once, in the first chunk: later chunks
     # (whose first saved frame repeats the previous chunk's last) have the same shapes.
-    import jax
-
     rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
-    compiles = []
-
-    def listen(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            compiles.append(duration)
-
-    def progress(report):
-        if report.chunk == 0:
-            jax.monitoring.register_event_duration_secs_listener(listen)
-
     config = rs.RunConfig(t_end=0.3, chunks=3, saves_per_chunk=4)
-    try:
+    after_first_chunk = []
+
+    with count_compiles() as compiles:
+
+        def progress(report):
+            if report.chunk == 0:
+                after_first_chunk.append(len(compiles))
+
         ds = rs.simulate(rod, rs.arc(rod, 0.3), config, tmp_path / "c.nc", progress=progress)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
-    assert not compiles
+    assert after_first_chunk[0] > 0  # the count sees chunk 1 compile ...
+    assert len(compiles) == after_first_chunk[0]  # ... and nothing after it
     # every saved time once, observables included
     np.testing.assert_allclose(ds["time"].values, np.linspace(0.0, 0.3, 13), atol=1e-12)
     assert np.all(np.diff(ds["time"].values) > 0)

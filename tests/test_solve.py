@@ -5,6 +5,8 @@ import pytest
 
 import rodsde as rs
 
+from .helpers import count_compiles
+
 
 @pytest.mark.slow  # the same identity above omega_c is in the Fig. 1 and Fig. 2(a) quick tests
 def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
@@ -53,21 +55,12 @@ def test_rotating_frame_gives_the_lab_trajectory(getkey):
 
 
 def test_new_tolerances_reuse_the_compiled_solve():
-    compiles = []
-
-    def listen(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            compiles.append(duration)
-
     rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
     y0, ts = rs.arc(rod, 0.3), jnp.array([0.0, 0.5])
     loose = rs.solve_deterministic(rod, y0, ts, rtol=1e-4, atol=1e-4)
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
+    with count_compiles() as compiles:
         tight = rs.solve_deterministic(rod, y0, ts, rtol=1e-9, atol=1e-9)
         jax.block_until_ready(tight.ys)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
     assert not compiles
     # the tolerances are used, not only accepted: the tight run takes more steps and
     # both agree to the loose tolerance

@@ -6,22 +6,16 @@ between seeds), not by run-to-run noise.
 """
 
 import dataclasses
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from .helpers import load_study, STUDIES
+from .helpers import load_study
 
 
 def test_fig1e_thermal_hysteresis_quick(tmp_path):
     # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
-    # Run as a user runs it, from the command line.
-    script = STUDIES / "fig1e_thermal_hysteresis.py"
-    subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], check=True)
-    r = json.loads((tmp_path / "fig1e_thermal_hysteresis.json").read_text())
+    r = load_study("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
     assert not r["failed_seeds"]
     levels = {(x["branch"], x["omega_ratio"]): x["seeds"] for x in r["levels"]}
     states = {k: {s["state"] for s in v} for k, v in levels.items()}
