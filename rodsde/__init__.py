@@ -6,6 +6,12 @@ import jax
 # Stiff filaments need double precision: relaxation rates span six decades.
 jax.config.update("jax_enable_x64", True)
 
+from ._base import (
+    AbstractBase as AbstractBase,
+    AxialBase as AxialBase,
+    ClampedBase as ClampedBase,
+    FreeBase as FreeBase,
+)
 from ._brownian import StepBrownianPath as StepBrownianPath
 from ._energy import (
     elastic_energy as elastic_energy,

@@ -7,6 +7,7 @@ Matrices act on flattened positions, coordinate 3 i + alpha for bead i.
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -56,25 +57,39 @@ def rotne_prager(positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*
 
 
 class AbstractMobility(eqx.Module):
-    """Maps positions to the 3(N+1) x 3(N+1) translational mobility (units mu0)."""
+    """Maps positions to the 3(N+1) x 3(N+1) translational mobility (units mu0).
+
+    Pairwise: block (i, j) depends on r_i - r_j alone, so a column of bead b depends on
+    bead i's position only through r_i and r_b.
+    """
 
     @abc.abstractmethod
     def __call__(self, positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
         """The mobility matrix, symmetric positive definite."""
 
+    @abc.abstractmethod
     def apply(
         self, positions: Float[Array, "beads 3"], force: Float[Array, "beads 3"]
     ) -> Float[Array, "beads 3"]:
         """Velocities mu F (a / tau0) for forces F (k_BT / a)."""
-        n = positions.shape[0]
-        return (self(positions) @ force.reshape(-1)).reshape(n, 3)
 
+    @abc.abstractmethod
     def columns(
         self, positions: Float[Array, "beads 3"], beads: tuple[int, ...]
     ) -> Float[Array, "3*beads cols"]:
-        """The columns of the mobility belonging to `beads`."""
-        cols = [3 * b + a for b in beads for a in range(3)]
-        return self(positions)[:, cols]
+        """The columns of the mobility belonging to `beads`, `cols = 3 len(beads)`."""
+
+    @abc.abstractmethod
+    def column_jacobian(
+        self, positions: Float[Array, "beads 3"], beads: tuple[int, ...]
+    ) -> Float[Array, "others 3 cols 3"]:
+        """d mu_(i alpha),c / d r_(i gamma) for the columns c of `beads` and every other
+        bead i (in increasing order), with respect to bead i's own position (units
+        mu0 / a); entry `[i, alpha, c, gamma]`."""
+
+
+def _others(n: int, beads: tuple[int, ...]) -> list[int]:
+    return [i for i in range(n) if i not in beads]
 
 
 class RotnePrager(AbstractMobility):
@@ -103,6 +118,13 @@ class RotnePrager(AbstractMobility):
             out.append(blk.reshape(3 * n, 3))
         return jnp.concatenate(out, axis=1)
 
+    def column_jacobian(self, positions, beads):
+        others = jnp.asarray(_others(positions.shape[0], beads))
+        grad_pair = jax.vmap(jax.jacfwd(rotne_prager_pair))
+        # (others, alpha, beta, gamma) for each b; column 3 k + beta is bead beads[k]
+        blocks = [grad_pair(positions[others] - positions[b]) for b in beads]
+        return jnp.concatenate(blocks, axis=2)
+
 
 class FreeDraining(AbstractMobility):
     """No hydrodynamic interactions: mu_ij = delta_ij mu0 I."""
@@ -116,3 +138,7 @@ class FreeDraining(AbstractMobility):
     def columns(self, positions, beads):
         cols = [3 * b + a for b in beads for a in range(3)]
         return jnp.eye(positions.size, dtype=positions.dtype)[:, cols]
+
+    def column_jacobian(self, positions, beads):
+        others = len(_others(positions.shape[0], beads))
+        return jnp.zeros((others, 3, 3 * len(beads), 3), positions.dtype)

@@ -1,4 +1,4 @@
-"""The driven bead-chain filament: energy, forces, mobility, constraints, drift and noise.
+"""The driven bead-chain filament: its parameters, state layout, drift and noise.
 
 State vector `y` (shape `(4N + 3,)`): the bead positions r (N+1, 3) flattened, then the
 co-rotating twist angles psi_k = theta_k - Theta(t) (N,), where theta_k is the angle of
@@ -8,50 +8,43 @@ the rod spins, so step-size control on them is meaningful.
 Reduced units throughout: length a, energy k_BT, time tau0 = a^2 / (mu0 k_BT).
 """
 
-from typing import Literal
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._energy import (
-    bend_energy,
-    bend_strains,
-    elastic_energy,
-    ElasticEnergy,
-    Strains,
-    strains,
-    stretch_energy,
-    twist_energy,
-    twist_strains,
-)
-from ._frames import (
-    AbstractFrame,
-    material_frames,
-    parallel_transport,
-    signed_angle,
-    tangents,
-    TransportFrame,
-)
-from ._mobility import AbstractMobility, FreeDraining, rotne_prager_pair, RotnePrager
+from ._base import AbstractBase, AxialBase, ClampedBase, FreeBase
+from ._energy import elastic_energy, ElasticEnergy, Strains, strains
+from ._frames import AbstractFrame, tangents, TransportFrame
+from ._mechanics import elastic_forces, kinematic_twist, twist_rates
+from ._mobility import AbstractMobility, FreeDraining, RotnePrager
 from ._protocols import AbstractDrive, ConstantDrive
 from ._units import ReducedParameters
 
 
 __all__ = ["Rod", "BASES"]
 
-BASES = ("clamped", "axial", "free")
+_BASES = {base.name: base for base in (ClampedBase, AxialBase, FreeBase)}
+BASES = tuple(_BASES)
 
 
-def _constrained_coordinates(base: str) -> np.ndarray:
-    """Flat indices of the position coordinates held fixed by the virtual base forces."""
-    if base == "clamped":
-        return np.arange(6)  # beads 1 and 2, all of x, y, z
-    if base == "axial":
-        return np.array([1, 2, 4, 5])  # y, z of beads 1 and 2: free to slide along x
-    return np.zeros(0, dtype=int)
+def _positive(name, value):
+    value = jnp.asarray(value, dtype=float)
+    if not isinstance(value, jax.core.Tracer):
+        if not (np.all(np.isfinite(value)) and np.all(value > 0)):
+            raise ValueError(f"{name} must be finite and > 0, got {value}.")
+    return value
+
+
+def _finite(name, value, shape=()):
+    value = jnp.asarray(value, dtype=float)
+    if value.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {value.shape}.")
+    if not isinstance(value, jax.core.Tracer):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be finite, got {value}.")
+    return value
 
 
 class Rod(eqx.Module):
@@ -70,8 +63,10 @@ class Rod(eqx.Module):
     - `drive`: omega(t) (mu0 k_BT / a^2).
     - `mobility`: `RotnePrager()` or `FreeDraining()`.
     - `frame`: reference frame for the twist angles, `TransportFrame()` by default.
-    - `base`: `"clamped"` (beads 1, 2 fixed), `"axial"` (free to slide along x) or
-      `"free"` (static).
+    - `base_condition`: how the base is held, `ClampedBase()` (beads 1, 2 fixed),
+      `AxialBase()` (free to slide along x) or `FreeBase()`; `Rod(base=...)` takes one
+      of these or its name, `"clamped"`, `"axial"` or `"free"`, and `rod.base` is the
+      name.
     """
 
     n_bonds: int = eqx.field(static=True)
@@ -85,7 +80,7 @@ class Rod(eqx.Module):
     drive: AbstractDrive
     mobility: AbstractMobility
     frame: AbstractFrame
-    base: Literal["clamped", "axial", "free"] = eqx.field(static=True)
+    base_condition: AbstractBase
 
     def __init__(
         self,
@@ -100,49 +95,34 @@ class Rod(eqx.Module):
         drive: AbstractDrive | float = 0.0,
         mobility: AbstractMobility | None = None,
         frame: AbstractFrame | None = None,
-        base: str = "clamped",
+        base: str | AbstractBase = "clamped",
     ):
         if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 2:
             raise ValueError(f"n_bonds (N) must be an integer >= 2, got {n_bonds!r}.")
-        if base not in BASES:
-            raise ValueError(f"base must be one of {BASES}, got {base!r}.")
+        if isinstance(base, str):
+            if base not in _BASES:
+                raise ValueError(f"base must be one of {BASES}, got {base!r}.")
+            base = _BASES[base]()
         self.n_bonds = int(n_bonds)
-
-        def positive(name, value):
-            value = jnp.asarray(value, dtype=float)
-            if not isinstance(value, jax.core.Tracer):
-                if not (np.all(np.isfinite(value)) and np.all(value > 0)):
-                    raise ValueError(f"{name} must be finite and > 0, got {value}.")
-            return value
-
-        def finite(name, value, shape=()):
-            value = jnp.asarray(value, dtype=float)
-            if value.shape != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {value.shape}.")
-            if not isinstance(value, jax.core.Tracer):
-                if not np.all(np.isfinite(value)):
-                    raise ValueError(f"{name} must be finite, got {value}.")
-            return value
-
-        self.bend_modulus = positive("bend_modulus (A)", bend_modulus)
-        self.twist_modulus = positive("twist_modulus (C)", twist_modulus)
+        self.bend_modulus = _positive("bend_modulus (A)", bend_modulus)
+        self.twist_modulus = _positive("twist_modulus (C)", twist_modulus)
         if stretch_modulus is None:
             stretch_modulus = 16 * self.bend_modulus
-        self.stretch_modulus = positive("stretch_modulus (K)", stretch_modulus)
-        self.intrinsic_strain = finite("intrinsic_strain", intrinsic_strain, (3,))
-        self.rotational_mobility = positive("rotational_mobility", rotational_mobility)
+        self.stretch_modulus = _positive("stretch_modulus (K)", stretch_modulus)
+        self.intrinsic_strain = _finite("intrinsic_strain", intrinsic_strain, (3,))
+        self.rotational_mobility = _positive("rotational_mobility", rotational_mobility)
         temperature = jnp.asarray(temperature, dtype=float)
         if not isinstance(temperature, jax.core.Tracer):
             if not (np.isfinite(temperature) and temperature >= 0):
                 raise ValueError(f"temperature must be finite and >= 0, got {temperature}.")
         self.temperature = temperature
-        self.external_force = finite("external_force", external_force)
+        self.external_force = _finite("external_force", external_force)
         if not isinstance(drive, AbstractDrive):
-            drive = ConstantDrive(finite("omega", drive))
+            drive = ConstantDrive(_finite("omega", drive))
         self.drive = drive
         self.mobility = RotnePrager() if mobility is None else mobility
         self.frame = TransportFrame() if frame is None else frame
-        self.base = base
+        self.base_condition = base
 
     @classmethod
     def from_reduced(
@@ -170,6 +150,11 @@ class Rod(eqx.Module):
     # ---- state layout -------------------------------------------------------------
 
     @property
+    def base(self) -> str:
+        """Name of the base condition: `"clamped"`, `"axial"` or `"free"`."""
+        return self.base_condition.name
+
+    @property
     def n_beads(self) -> int:
         return self.n_bonds + 1
 
@@ -180,7 +165,7 @@ class Rod(eqx.Module):
     @property
     def constrained(self) -> np.ndarray:
         """Flat indices of the fixed position coordinates."""
-        return _constrained_coordinates(self.base)
+        return np.asarray(self.base_condition.held, dtype=int)
 
     @property
     def free(self) -> np.ndarray:
@@ -226,97 +211,51 @@ class Rod(eqx.Module):
         self, positions: Float[Array, "beads 3"], theta: Float[Array, " bonds"]
     ) -> ElasticEnergy:
         """Elastic energy and its parts (k_BT)."""
-        return elastic_energy(
-            positions,
-            theta,
-            self.frame,
-            self.bend_modulus,
-            self.twist_modulus,
-            self.stretch_modulus,
-            self.intrinsic_strain,
-        )
+        return elastic_energy(positions, theta, self.frame, *self._moduli())
 
     def forces(
         self, positions: Float[Array, "beads 3"], theta: Float[Array, " bonds"]
     ) -> tuple[Float[Array, "beads 3"], Float[Array, " bonds"]]:
-        """Elastic forces on the beads (k_BT/a) and torques about the tangents (k_BT).
+        """Elastic forces on the beads (k_BT/a) and torques about the tangents (k_BT);
+        see `rodsde._mechanics.elastic_forces`."""
+        return elastic_forces(positions, theta, self.frame, *self._moduli())
 
-        The force is the variation at fixed material frames, delta phi = 0 (eq. 5a,
-        f_j = -dE/dr_j|_theta + sum_k dE/dtheta_k b_k . dn_k/dr_j). It is computed
-        locally: a trial displacement carries every material frame by the minimal
-        rotation from its old to its new tangent, which is exactly delta phi = 0, so no
-        derivative of the (non-local) reference frame is needed. The torque is
-        m_k = -dE/dtheta_k at fixed positions.
-        """
-        t = tangents(positions)
-        n = self.frame.normals(t)
-        d1, d2 = material_frames(t, n, theta)
-        twist = twist_strains(theta, t, n, self.frame)
-
-        def relative_twist(tt, e1):
-            return signed_angle(parallel_transport(tt[:-1], tt[1:], e1[:-1]), e1[1:], tt[1:])
-
-        twist_angle0 = relative_twist(t, d1)
-
-        def carried_energy(r):
-            tt = tangents(r)
-            e1 = parallel_transport(t, tt, d1)
-            e2 = parallel_transport(t, tt, d2)
-            # Measured from its value at r, the relative angle is unwrapped near r.
-            dtwist = relative_twist(tt, e1) - twist_angle0
-            return (
-                stretch_energy(r, self.stretch_modulus)
-                + bend_energy(bend_strains(tt, e1, e2), self.bend_modulus, self.intrinsic_strain)
-                + twist_energy(twist + dtwist, self.twist_modulus, self.intrinsic_strain)
-            )
-
-        def spun_energy(th):
-            e1, e2 = material_frames(t, n, th)
-            tw = th[1:] - th[:-1] + twist - (theta[1:] - theta[:-1])
-            return bend_energy(
-                bend_strains(t, e1, e2), self.bend_modulus, self.intrinsic_strain
-            ) + twist_energy(tw, self.twist_modulus, self.intrinsic_strain)
-
-        return -jax.grad(carried_energy)(positions), -jax.grad(spun_energy)(theta)
-
-    def _base_columns(self, positions):
-        """Mobility columns of the held coordinates, and their square block."""
-        c = self.constrained
-        h = self.mobility.columns(positions, (0, 1))[:, c]
-        return h, h[c]
-
-    def effective_mobility(
-        self, positions: Float[Array, "beads 3"]
-    ) -> Float[Array, "3*beads 3*beads"]:
-        """Mobility with the base held by virtual forces, mu - mu_:c mu_cc^-1 mu_c: (units
-        mu0): on the free coordinates the Schur complement mu_ff - mu_fc mu_cc^-1 mu_cf,
-        zero on the held ones."""
-        mu = self.mobility(positions)
-        if self.constrained.size == 0:
-            return mu
-        h, hcc = self._base_columns(positions)
-        meff = mu - h @ jnp.linalg.solve(hcc, h.T)
-        mask = jnp.ones(3 * self.n_beads, mu.dtype).at[self.constrained].set(0.0)
-        return meff * mask[:, None] * mask[None, :]
-
-    def velocities(
-        self, positions: Float[Array, "beads 3"], force: Float[Array, "beads 3"]
-    ) -> Float[Array, "beads 3"]:
-        """Bead velocities under `force` with the base held by virtual forces (a/tau0).
-
-        The virtual forces lambda on the held coordinates c solve (mu (F + lambda))_c = 0.
-        """
-        v = jnp.ravel(self.mobility.apply(positions, force))
-        if self.constrained.size > 0:
-            h, hcc = self._base_columns(positions)
-            v = v - h @ jnp.linalg.solve(hcc, v[self.constrained])
-            v = v.at[self.constrained].set(0.0)
-        return v.reshape(self.n_beads, 3)
+    def _moduli(self):
+        return self.bend_modulus, self.twist_modulus, self.stretch_modulus, self.intrinsic_strain
 
     def total_force(self, positions, theta):
         """Elastic plus external forces, and torques about the tangents."""
         force, torque = self.forces(positions, theta)
         return force.at[0, 0].add(self.external_force), torque
+
+    def twist_rates(
+        self, positions: Float[Array, "beads 3"], velocities: Float[Array, "beads 3"]
+    ) -> Float[Array, " bonds"]:
+        """-b_k . n_k': change of theta that keeps the material frames from spinning
+        when the beads move at `velocities` (rad / tau0)."""
+        return twist_rates(self.frame, positions, velocities)
+
+    def kinematic_twist(
+        self, r_old: Float[Array, "beads 3"], r_new: Float[Array, "beads 3"]
+    ) -> Float[Array, " bonds"]:
+        """Change of theta when the beads move from `r_old` to `r_new` with no spin of
+        the material frames about the tangents, by parallel transport (rad)."""
+        return kinematic_twist(self.frame, r_old, r_new)
+
+    # ---- dynamics -----------------------------------------------------------------
+
+    def effective_mobility(
+        self, positions: Float[Array, "beads 3"]
+    ) -> Float[Array, "3*beads 3*beads"]:
+        """Mobility with the base held by virtual forces, mu - mu_:c mu_cc^-1 mu_c:
+        (units mu0), zero on the held coordinates."""
+        return self.base_condition.effective_mobility(self.mobility, positions)
+
+    def velocities(
+        self, positions: Float[Array, "beads 3"], force: Float[Array, "beads 3"]
+    ) -> Float[Array, "beads 3"]:
+        """Bead velocities under `force` with the base held by virtual forces (a/tau0)."""
+        return self.base_condition.velocities(self.mobility, positions, force)
 
     def spin_rates(self, t, torque):
         """Material spin about each tangent from the torques: mu_r m_k, and omega(t) on
@@ -333,18 +272,6 @@ class Rod(eqx.Module):
         theta_dot = self.spin_rates(t, torque) + self.twist_rates(r, v)
         return self.pack(v, theta_dot - self.drive(t))
 
-    def twist_rates(
-        self, positions: Float[Array, "beads 3"], velocities: Float[Array, "beads 3"]
-    ) -> Float[Array, " bonds"]:
-        """-b_k . n_k': change of theta that keeps the material frames from spinning
-        when the beads move at `velocities` (rad / tau0)."""
-        u = positions[1:] - positions[:-1]
-        length = jnp.linalg.norm(u, axis=-1, keepdims=True)
-        t = u / length
-        du = velocities[1:] - velocities[:-1]
-        t_dot = (du - jnp.sum(du * t, axis=-1, keepdims=True) * t) / length
-        return self.frame.twist_rates(t, t_dot)
-
     def base_torque(self, t, y: Float[Array, " state"]) -> Float[Array, ""]:
         """Torque M the motor exerts on the driven bond about its tangent (k_BT):
         the constraint torque that makes it spin at omega(t), omega/mu_r - m_1."""
@@ -355,15 +282,10 @@ class Rod(eqx.Module):
     # ---- thermal pieces -----------------------------------------------------------
 
     def noise_factor(self, positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
-        """Lower-triangular L with L L^T = mu_eff on the free coordinates, zero rows and
-        columns on the held ones (the Cholesky factor of the fluctuation-dissipation
-        covariance, units mu0^(1/2))."""
-        meff = self.effective_mobility(positions)
-        if self.constrained.size == 0:
-            return jnp.linalg.cholesky(meff)
-        held = jnp.zeros(3 * self.n_beads, meff.dtype).at[self.constrained].set(1.0)
-        chol = jnp.linalg.cholesky(meff + jnp.diag(held))
-        return chol * (1 - held)[:, None]
+        """Lower-triangular L with L L^T = mu_eff, zero rows and columns on the held
+        coordinates (the Cholesky factor of the fluctuation-dissipation covariance,
+        units mu0^(1/2))."""
+        return self.base_condition.noise_factor(self.mobility, positions)
 
     def diffusion(self, t, y: Float[Array, " state"]) -> Float[Array, "state noise"]:
         """Noise amplitude G with dy = ... + G dW (dW of shape `(noise_size,)`):
@@ -377,88 +299,6 @@ class Rod(eqx.Module):
         cols = n3 + np.arange(self.n_bonds - 1)
         return g.at[rows, cols].set(jnp.sqrt(2 * self.temperature * self.rotational_mobility))
 
-    def ito_drift(self, y: Float[Array, " state"]) -> Float[Array, " state"]:
-        """k_BT div(mu_eff) on the free positions (a / tau0), zero elsewhere: the Ito
-        drift that makes the constrained dynamics sample the Boltzmann distribution.
-
-        mu itself is divergence-free (Rotne-Prager and free draining both are), so
-        only the coupling to the held coordinates c contributes. With H = mu_:c and
-        W = mu_cc^-1, mu_eff = mu - H W H^T and, summing over free j only,
-        div_i = -sum_{j in c} d_j H_ij - sum_j d_j (H W H^T)_ij; it needs the Jacobian
-        of the O(N) columns H alone, not of the full matrix.
-        """
-        r, _ = self.unpack(y)
-        c = self.constrained
-        n3 = 3 * self.n_beads
-        if c.size == 0:
-            return jnp.zeros(self.state_size, y.dtype)
-        flat = jnp.ravel(r)
-
-        def columns(x):
-            return self.mobility.columns(x.reshape(-1, 3), (0, 1))[:, c]
-
-        h = columns(flat)
-        free = jnp.ones(n3, y.dtype).at[c].set(0.0)
-        w = jnp.linalg.inv(h[c])
-        hw = h @ w
-        # d H_ia / d x_j is sparse: row i (bead >= 3) depends on its own bead and on the
-        # base beads 1, 2 (coordinates 0..5); rows of the base beads on those alone.
-        base = np.arange(6)
-        jac_base = jax.jacfwd(lambda xb: columns(flat.at[base].set(xb)))(flat[base])
-        own = self._own_column_jacobian(r)  # (beads-2, alpha, a, gamma) or None
-        fb = free[base]
-        # sum over held j of d_j mu_ij = -(sum over free j), mu_ij = H_ij for j in c.
-        held_div = jac_base[:, np.arange(c.size), c]
-        held_div = jnp.sum(held_div, axis=-1)
-        b1 = jnp.einsum("iaj,ja,j->i", jac_base, hw[base], fb)
-        # d_j W = -W (d_j H_c) W, and rows c belong to the base beads
-        dw_h = jnp.einsum("ab,bdj,de,je,j->a", w, jac_base[c], w, h[base], fb)
-        b2 = -h @ dw_h
-        b3_sum = jnp.einsum("jbj,j->b", jac_base[base], fb)
-        if own is not None:
-            hw_own = hw[6:].reshape(-1, 3, c.size)
-            b1 = b1.at[6:].add(jnp.einsum("ixag,iga->ix", own, hw_own).reshape(-1))
-            b3_sum = b3_sum + jnp.einsum("igbg->b", own)
-        b3 = hw @ b3_sum
-        div = (-held_div - b1 - b2 - b3) * free
-        return jnp.zeros(self.state_size, y.dtype).at[:n3].set(self.temperature * div)
-
-    def _own_column_jacobian(self, positions):
-        """d H_(i alpha), a / d r_(i gamma) for the beads i >= 3, where H = mu_:c: the
-        derivative of the pair tensors mu(r_i - r_b) coupling bead i to the base."""
-        c = self.constrained
-        if isinstance(self.mobility, FreeDraining):
-            return jnp.zeros((self.n_beads - 2, 3, c.size, 3), positions.dtype)
-        if not isinstance(self.mobility, RotnePrager):
-            return self._own_column_jacobian_generic(positions)
-        grad_pair = jax.vmap(jax.jacfwd(rotne_prager_pair))
-        blocks = [grad_pair(positions[2:] - positions[b]) for b in (0, 1)]
-        # column a is held coordinate c_a = 3 b_a + beta_a
-        return jnp.stack([blocks[k // 3][:, :, k % 3, :] for k in c], axis=2)
-
-    def _own_column_jacobian_generic(self, positions):
-        c = self.constrained
-
-        def rows(x, i):
-            return self.mobility.columns(positions.at[i].set(x), (0, 1))[3 * i : 3 * i + 3][:, c]
-
-        return jnp.stack(
-            [jax.jacfwd(rows)(positions[i], i) for i in range(2, self.n_beads)], axis=0
-        )
-
-    def kinematic_twist(
-        self, r_old: Float[Array, "beads 3"], r_new: Float[Array, "beads 3"]
-    ) -> Float[Array, " bonds"]:
-        """Change of theta when the beads move from `r_old` to `r_new` with no spin of
-        the material frames about the tangents: the finite-step form of -b . dn.
-
-        Each material frame is parallel-transported from the old to the new tangent
-        (the straight path in r traces a great circle of t), so no Ito correction is
-        needed and no spurious twist drift appears."""
-        t_old, t_new = tangents(r_old), tangents(r_new)
-        n_old, n_new = self.frame.normals(t_old), self.frame.normals(t_new)
-        return signed_angle(n_new, parallel_transport(t_old, t_new, n_old), t_new)
-
     def noise_to_state(self, y, dw: Float[Array, " noise"]) -> Float[Array, " state"]:
         """G(y) dW without materialising G."""
         r, _ = self.unpack(y)
@@ -470,3 +310,10 @@ class Rod(eqx.Module):
             .set(jnp.sqrt(2 * self.temperature * self.rotational_mobility) * dw[n3:])
         )
         return jnp.concatenate([dr, dth])
+
+    def ito_drift(self, y: Float[Array, " state"]) -> Float[Array, " state"]:
+        """k_BT div(mu_eff) on the free positions (a / tau0), zero elsewhere: the Ito
+        drift that makes the constrained dynamics sample the Boltzmann distribution."""
+        r, _ = self.unpack(y)
+        div = self.base_condition.ito_drift(self.mobility, r, self.temperature)
+        return jnp.zeros(self.state_size, y.dtype).at[: 3 * self.n_beads].set(div)

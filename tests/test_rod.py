@@ -125,17 +125,31 @@ def test_bad_parameters_are_refused():
         rs.Rod(n_bonds=5, bend_modulus=1.0, twist_modulus=1.0, base="glued")
 
 
-class _MatrixOnlyRotnePrager(rs.AbstractMobility):
-    """Rotne-Prager through the generic AbstractMobility code paths only."""
+class _DenseRotnePrager(rs.AbstractMobility):
+    """Rotne-Prager from the full matrix alone: columns by slicing it, their Jacobian by
+    differentiating it."""
 
     def __call__(self, positions):
         return rs.rotne_prager(positions)
 
+    def apply(self, positions, force):
+        return (self(positions) @ force.reshape(-1)).reshape(force.shape)
+
+    def columns(self, positions, beads):
+        return self(positions)[:, [3 * b + a for b in beads for a in range(3)]]
+
+    def column_jacobian(self, positions, beads):
+        def rows(x, i):
+            return self.columns(positions.at[i].set(x), beads)[3 * i : 3 * i + 3]
+
+        others = [i for i in range(positions.shape[0]) if i not in beads]
+        return jnp.stack([jax.jacfwd(rows)(positions[i], i) for i in others])
+
 
 @pytest.mark.parametrize("base", ["clamped", "axial"])
-def test_ito_drift_generic_mobility_path(getkey, base):
+def test_ito_drift_dense_mobility(getkey, base):
     rod = random_rod(5, base=base, temperature=1.0)
-    generic = random_rod(5, base=base, temperature=1.0, mobility=_MatrixOnlyRotnePrager())
+    generic = random_rod(5, base=base, temperature=1.0, mobility=_DenseRotnePrager())
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta)
     ito = eqx.filter_jit(lambda m, y: m.ito_drift(y))
