@@ -97,6 +97,11 @@ from ._statistics import (
     mser_truncation as mser_truncation,
     steady_state_average as steady_state_average,
 )
+from ._terms import (
+    AbstractRodDrift as AbstractRodDrift,
+    RodDrift as RodDrift,
+    RodNoise as RodNoise,
+)
 from ._units import (
     critical_frequency_theory as critical_frequency_theory,
     PhysicalParameters as PhysicalParameters,

@@ -16,6 +16,7 @@ from ._brownian import StepBrownianPath
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
 from ._solvers import GeometricEulerMaruyama
+from ._terms import RodDrift, RodNoise
 
 
 __all__ = [
@@ -195,17 +196,17 @@ def solve_thermal(
 ) -> Solution:
     """`n_steps` fixed steps of size `dt` from `t0`, saving every `save_every` steps.
 
-    The noise of step k (counted from t = 0) depends only on `key` and k
-    (`StepBrownianPath`), so consecutive calls continue the same realisation.
-    `n_steps` and `save_every` are static; `n_steps` must be a multiple of `save_every`.
+    The terms are `MultiTerm(RodDrift(rod), RodNoise(rod, path))` with the path
+    `StepBrownianPath((rod.noise_size,), key, dt)`: the noise of step k (counted from
+    t = 0) depends only on `key` and k, so consecutive calls continue the same
+    realisation. `n_steps` and `save_every` are static; `n_steps` must be a multiple
+    of `save_every`.
     """
     if n_steps % save_every != 0:
         raise ValueError(f"n_steps ({n_steps}) must be a multiple of save_every ({save_every}).")
     solver = GeometricEulerMaruyama() if solver is None else solver
-    bm = StepBrownianPath((rod.noise_size,), key, dt)
-    terms = dfx.MultiTerm(
-        dfx.ODETerm(_drift), dfx.ControlTerm(lambda t, y, r: r.diffusion(t, y), bm)
-    )
+    path = StepBrownianPath((rod.noise_size,), key, dt)
+    terms = dfx.MultiTerm(RodDrift(rod), RodNoise(rod, path))
     t1 = t0 + n_steps * dt
     sol = dfx.diffeqsolve(
         terms,
@@ -214,7 +215,6 @@ def solve_thermal(
         t1=t1,
         dt0=dt,
         y0=y0,
-        args=rod,
         saveat=dfx.SaveAt(steps=save_every),
         stepsize_controller=dfx.ConstantStepSize(),
         adjoint=dfx.DirectAdjoint(),

@@ -1,11 +1,12 @@
 """Fixed-step thermal solvers for the rod, written as Diffrax solvers.
 
-They take `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, brownian))` and
-`args = rod` (a `Rod`): the Brownian increment comes from the control term, the rest from
-the rod, because the twist update is geometric rather than a plain vector-field product.
+They take `terms = MultiTerm(drift, noise)`: `drift` an `AbstractRodDrift` (normally
+`RodDrift(rod)`), whose pieces they step separately because the twist update is
+geometric rather than a plain vector-field product, and `noise` any control term whose
+`vf_prod` gives the state's noise increment (normally `RodNoise(rod, path)`). `args`
+is passed on to the terms.
 """
 
-import abc
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -13,40 +14,64 @@ import diffrax as dfx
 import equinox as eqx
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
+from diffrax._term import WrapTerm
 
-from ._jacobian import stiff_jacobian
 from ._rod import Rod
+from ._terms import AbstractRodDrift, RodDrift
 
 
 __all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama"]
 
 
-def _geometric_increment(rod: Rod, t0, t1, y0, dw):
+def _unwrap(term):
+    # `diffeqsolve` wraps each term to normalise the direction of time; these schemes
+    # step forwards only, and need the drift's own methods.
+    return term.term if isinstance(term, WrapTerm) else term
+
+
+def _geometric_step(drift: AbstractRodDrift, noise: dfx.AbstractTerm, t0, t1, y0, args):
     """One step: positions by Euler-Maruyama (Ito), twists by carrying the material
     frames along the displacement (no spurious drift), then torque, drive and noise."""
-    dt = t1 - t0
-    r, theta = rod.configuration(t0, y0)
-    force, torque = rod.total_force(r, theta)
-    n3 = 3 * rod.n_beads
-    noise = rod.noise_to_state(y0, dw)
-    drift = rod.velocities(r, force).reshape(-1) + rod.ito_drift(y0)[:n3]
-    dr = (drift * dt + noise[:n3]).reshape(-1, 3)
-    r1 = r + dr
-    spin = rod.rotational_mobility * torque * dt + noise[n3:]
-    dphase = rod.drive.phase(t1) - rod.drive.phase(t0)
-    # The driven bond turns by exactly the drive angle; psi = theta - Theta(t).
-    spin = spin.at[0].set(dphase)
-    dpsi = spin + rod.kinematic_twist(r, r1) - dphase
-    _, psi = rod.unpack(y0)
-    return rod.pack(r1, psi + dpsi)
+    dw = noise.contr(t0, t1)
+    kick = noise.vf_prod(t0, y0, args, dw)
+    rate = drift.rates(t0, y0, args) + drift.ito_drift(t0, y0, args)
+    return drift.advance(t0, t1, y0, rate * (t1 - t0) + kick)
 
 
-class _AbstractRodSolver(dfx.AbstractItoSolver):
-    """Shared plumbing of the fixed-step rod schemes: Ito, strong order 1/2, weak
-    order 1, `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, brownian))`,
-    `args = rod`; subclasses define `_increment(rod, t0, t1, y0, dw) -> y1`."""
+def _geometric_increment(rod: Rod, t0, t1, y0, dw):
+    """`GeometricEulerMaruyama`'s step for `rod` with the Brownian increment `dw`, for
+    callers that hold a rod rather than terms (the benchmarks)."""
+    drift = RodDrift(rod)
+    rate = drift.rates(t0, y0, None) + drift.ito_drift(t0, y0, None)
+    return drift.advance(t0, t1, y0, rate * (t1 - t0) + rod.noise_to_state(y0, dw))
 
-    term_structure: ClassVar = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
+
+_TERMS = dfx.MultiTerm[tuple[AbstractRodDrift, dfx.AbstractTerm]]
+
+
+def _step(increment, terms, t0, t1, y0, args):
+    drift, noise = terms.terms
+    y1 = increment(_unwrap(drift), noise, t0, t1, y0, args)
+    return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
+
+
+class GeometricEulerMaruyama(dfx.AbstractItoSolver):
+    """Euler-Maruyama for the rod, with a geometric twist update.
+
+    Positions: r1 = r0 + mu_eff F dt + k_BT div(mu_eff) dt + sqrt(2 k_BT) L dW (Ito, so
+    the Ito drift makes the held base sample the Boltzmann distribution). Twists: each
+    material frame is parallel-transported from its old to its new tangent, then spun by
+    mu_r m dt + sqrt(2 k_BT mu_r) dW. The transport is the exact solution of
+    theta' = -b . n' along the straight path from r0 to r1, so the twist sees no
+    spurious Ito drift (a naive Euler step of -b . n' dt would). Strong order 1/2, weak
+    order 1. Explicit: stable only below the step set by the stiffest mode
+    (see `rodsde.max_stable_step`).
+
+    Takes `terms = MultiTerm(drift, noise)`, `drift` an `AbstractRodDrift`: the step is
+    `drift.advance(t0, t1, y0, (drift.rates + drift.ito_drift) dt + noise.vf_prod)`.
+    """
+
+    term_structure: ClassVar = _TERMS
     interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
         dfx.LocalLinearInterpolation
     )
@@ -60,48 +85,20 @@ class _AbstractRodSolver(dfx.AbstractItoSolver):
     def init(self, terms, t0, t1, y0, args):
         return None
 
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        del solver_state, made_jump
-        y1 = self._increment(args, t0, t1, y0, terms.terms[1].contr(t0, t1))
-        return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
-
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
 
-    @abc.abstractmethod
-    def _increment(self, rod: Rod, t0, t1, y0, dw): ...
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        return _step(_geometric_step, terms, t0, t1, y0, args)
 
 
-class GeometricEulerMaruyama(_AbstractRodSolver):
-    """Euler-Maruyama for the rod, with a geometric twist update.
-
-    Positions: r1 = r0 + mu_eff F dt + k_BT div(mu_eff) dt + sqrt(2 k_BT) L dW (Ito, so
-    the Ito drift makes the held base sample the Boltzmann distribution). Twists: each
-    material frame is parallel-transported from its old to its new tangent, then spun by
-    mu_r m dt + sqrt(2 k_BT mu_r) dW. The transport is the exact solution of
-    theta' = -b . n' along the straight path from r0 to r1, so the twist sees no
-    spurious Ito drift (a naive Euler step of -b . n' dt would). Strong order 1/2, weak
-    order 1. Explicit: stable only below the step set by the stiffest mode
-    (see `rodsde.max_stable_step`).
-    """
-
-    def _increment(self, rod, t0, t1, y0, dw):
-        return _geometric_increment(rod, t0, t1, y0, dw)
-
-
-def _iteration_matrix(rod: Rod, t, y, h, dense: bool):
-    """LU factors of I - h J, with J the stiff part of the drift Jacobian."""
-    jac = stiff_jacobian(rod, t, y, dense=dense)
-    return jsl.lu_factor(jnp.eye(y.size, dtype=y.dtype) - h * jac)
-
-
-class LinearlyImplicitEulerMaruyama(_AbstractRodSolver):
+class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     """Drift-implicit Euler-Maruyama, linearised: the stiff modes are stable at any step.
 
     y1 = y0 + (I - dt J)^-1 D, where D is the increment of `GeometricEulerMaruyama`
     (drift, Ito drift, noise and the geometric twist update) and J the stiff part of
-    the drift Jacobian at y0 (`rodsde.stiff_jacobian`: mobility times the banded force
-    Jacobian, from 20 JVPs). This is one Newton step of drift-implicit Euler-Maruyama:
+    the drift Jacobian at y0 (`drift.stiff_jacobian`; for `RodDrift`,
+    `rodsde.stiff_jacobian`: mobility times the banded force Jacobian, from 20 JVPs). This is one Newton step of drift-implicit Euler-Maruyama:
     strong order 1/2 and weak order 1 like Euler-Maruyama, but a mode of rate lambda is
     multiplied by 1/(1 + lambda dt) per step instead of (1 - lambda dt), so the step is
     limited by accuracy on the slow modes, not by the fastest one.
@@ -122,8 +119,28 @@ class LinearlyImplicitEulerMaruyama(_AbstractRodSolver):
     """
 
     dense_jacobian: bool = eqx.field(static=True, default=False)
+    term_structure: ClassVar = _TERMS
+    interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
+        dfx.LocalLinearInterpolation
+    )
 
-    def _increment(self, rod, t0, t1, y0, dw):
-        explicit = _geometric_increment(rod, t0, t1, y0, dw) - y0
-        lu = _iteration_matrix(rod, t0, y0, t1 - t0, self.dense_jacobian)
+    def order(self, terms):
+        return 1
+
+    def strong_order(self, terms):
+        return 0.5
+
+    def init(self, terms, t0, t1, y0, args):
+        return None
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        return _step(self._increment, terms, t0, t1, y0, args)
+
+    def _increment(self, drift, noise, t0, t1, y0, args):
+        explicit = _geometric_step(drift, noise, t0, t1, y0, args) - y0
+        jac = drift.stiff_jacobian(t0, y0, args, self.dense_jacobian)
+        lu = jsl.lu_factor(jnp.eye(y0.size, dtype=y0.dtype) - (t1 - t0) * jac)
         return y0 + jsl.lu_solve(lu, explicit)

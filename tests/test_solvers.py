@@ -1,5 +1,9 @@
+import diffrax as dfx
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import rodsde as rs
 
@@ -30,3 +34,103 @@ def test_linearly_implicit_scheme_is_stable_far_beyond_the_explicit_limit(getkey
     # Thermal bond-length fluctuations are sqrt(k_BT / K) ~ 2e-3 a.
     assert np.max(np.abs(bonds - 1.0)) < 0.02
     assert np.max(np.hypot(r[:, -1, 1], r[:, -1, 2])) < 0.1 * rod.n_bonds
+
+
+def _rod_and_state(base="clamped"):
+    rod = rs.Rod(
+        n_bonds=3, bend_modulus=40.0, twist_modulus=70.0, drive=2.0, temperature=1.0, base=base
+    )
+    y0 = rs.arc(rod, 0.8, azimuth=0.4)
+    y0 = y0.at[9:12].add(jnp.array([0.02, -0.03, 0.01])).at[12:].add(jnp.array([0.1, -0.2, 0.3]))
+    return rod, y0
+
+
+# Two steps of dt = 1e-3 tau0 from t0 = 0.25 with StepBrownianPath(key = PRNGKey(7)),
+# recorded with the solvers that read the rod from `args` (before the rod terms).
+_RECORDED = {
+    ("clamped", "GeometricEulerMaruyama"): [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.9233711315641322, 0.35391481166330474, 0.24306907530108482, 2.6354323411882343, 0.9236206629701694, 0.5474573443150479, 0.1, -0.008363088584497733, 0.21054576731985036],  # noqa: E501
+    ("axial", "GeometricEulerMaruyama"): [0.03997627329398573, 0.0, 0.0, 1.0105590003054514, 0.0, 0.0, 1.929569428888801, 0.3541868618434672, 0.243139897229417, 2.6414755627516744, 0.9243244463615246, 0.5478030038122723, 0.1, -0.008278086021076658, 0.21063603223789557],  # noqa: E501
+    ("clamped", "LinearlyImplicitEulerMaruyama"): [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.918534670486046, 0.34770836725565324, 0.2375525336250018, 2.6397401720730223, 0.9263902166464668, 0.5502163522397372, 0.1, -0.056028292417400705, 0.23956053422970516],  # noqa: E501
+}
+
+
+@pytest.mark.parametrize("base, scheme", list(_RECORDED))
+def test_steps_match_recorded(base, scheme):
+    rod, y0 = _rod_and_state(base)
+    sol = rs.solve_thermal(
+        rod,
+        y0,
+        jnp.asarray(0.25),
+        2,
+        jnp.asarray(1e-3),
+        jax.random.PRNGKey(7),
+        solver=getattr(rs, scheme)(),
+    )
+    np.testing.assert_allclose(sol.ys[-1], _RECORDED[base, scheme], rtol=0, atol=1e-13)
+
+
+class _ScaledDrift(rs.AbstractRodDrift):
+    """The rod's drift (and Ito drift, and stiff Jacobian) times `scale`."""
+
+    drift: rs.RodDrift
+    scale: float
+
+    def vf(self, t, y, args):
+        return self.scale * self.drift.vf(t, y, args)
+
+    def contr(self, t0, t1, **kwargs):
+        return self.drift.contr(t0, t1, **kwargs)
+
+    def prod(self, vf, control):
+        return self.drift.prod(vf, control)
+
+    def rates(self, t, y, args):
+        return self.scale * self.drift.rates(t, y, args)
+
+    def ito_drift(self, t, y, args):
+        return self.scale * self.drift.ito_drift(t, y, args)
+
+    def advance(self, t0, t1, y0, dy):
+        return self.drift.advance(t0, t1, y0, dy)
+
+    def stiff_jacobian(self, t, y, args, dense):
+        return self.scale * self.drift.stiff_jacobian(t, y, args, dense)
+
+
+def test_solvers_step_the_drift_they_are_given():
+    # The position update is linear in the drift: with the same noise, doubling the
+    # drift moves the beads by as much again as the rod's own drift does.
+    rod, y0 = _rod_and_state()
+    dt = 1e-3
+    path = rs.StepBrownianPath((rod.noise_size,), jax.random.PRNGKey(3), dt)
+    n3 = 3 * rod.n_beads
+
+    @eqx.filter_jit
+    def step(solver, scale):
+        terms = dfx.MultiTerm(_ScaledDrift(rs.RodDrift(rod), scale), rs.RodNoise(rod, path))
+        return solver.step(terms, 0.25, 0.25 + dt, y0, None, None, False)[0]
+
+    explicit = rs.GeometricEulerMaruyama()
+    y = {s: step(explicit, jnp.asarray(s)) for s in (0.0, 1.0, 2.0)}
+    assert float(jnp.max(jnp.abs(y[2.0] - y[1.0]))) > 1e-6
+    np.testing.assert_allclose(
+        (y[2.0] - y[1.0])[:n3], (y[1.0] - y[0.0])[:n3], rtol=1e-9, atol=1e-13
+    )
+    # the rod's own drift term gives the rod's step
+    terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
+    own = eqx.filter_jit(explicit.step)(terms, 0.25, 0.25 + dt, y0, None, None, False)[0]
+    np.testing.assert_allclose(own, y[1.0], rtol=0, atol=1e-15)
+    # without drift the implicit scheme has J = 0 too: the same noise-only step
+    np.testing.assert_allclose(
+        step(rs.LinearlyImplicitEulerMaruyama(), jnp.asarray(0.0)), y[0.0], rtol=0, atol=1e-14
+    )
+    # and diffeqsolve passes the given drift through to the scheme
+    sol = dfx.diffeqsolve(
+        dfx.MultiTerm(_ScaledDrift(rs.RodDrift(rod), 2.0), rs.RodNoise(rod, path)),
+        explicit,
+        t0=0.25,
+        t1=0.25 + dt,
+        dt0=dt,
+        y0=y0,
+    )
+    np.testing.assert_allclose(sol.ys[-1], y[2.0], rtol=0, atol=1e-14)

@@ -1,0 +1,110 @@
+"""The rod's SDE as Diffrax terms: `MultiTerm(RodDrift(rod), RodNoise(rod, path))`.
+
+The drift term also exposes the pieces that the geometric schemes step separately (the
+bead velocities, the Ito drift, the spin of the material frames and the transport of
+the frames along a displacement), so that a scheme reads the physics from the terms
+it is given. Times in tau0, positions in a, angles in rad.
+"""
+
+import abc
+
+import diffrax as dfx
+from jaxtyping import Array, Float
+
+from ._jacobian import stiff_jacobian
+from ._rod import Rod
+
+
+__all__ = ["AbstractRodDrift", "RodDrift", "RodNoise"]
+
+
+class AbstractRodDrift(dfx.AbstractTerm):
+    """Drift of a filament state `y` (shape `(state,)`, as `Rod.pack`), with control
+    dt = t1 - t0. The geometric schemes take one step as
+    `advance(t0, t1, y0, (rates + ito_drift) dt + noise)`."""
+
+    @abc.abstractmethod
+    def rates(self, t, y: Float[Array, " state"], args) -> Float[Array, " state"]:
+        """Bead velocities mu_eff F (a / tau0), then the spin of each material frame
+        about its tangent, mu_r m_k, with omega(t) on the driven bond (rad / tau0): the
+        drift without the kinematic twist -b . n' of the moving tangents."""
+
+    @abc.abstractmethod
+    def ito_drift(self, t, y: Float[Array, " state"], args) -> Float[Array, " state"]:
+        """k_BT div(mu_eff) on the positions (a / tau0), zero on the twists."""
+
+    @abc.abstractmethod
+    def advance(
+        self, t0, t1, y0: Float[Array, " state"], dy: Float[Array, " state"]
+    ) -> Float[Array, " state"]:
+        """The state at `t1` after the increment `dy` from `y0` at `t0`: the beads
+        displaced by dy's positions, each material frame carried by parallel transport
+        from its old to its new tangent and spun by dy's angle, except the driven bond,
+        which turns by exactly the drive angle Theta(t1) - Theta(t0)."""
+
+    @abc.abstractmethod
+    def stiff_jacobian(
+        self, t, y: Float[Array, " state"], args, dense: bool
+    ) -> Float[Array, "state state"]:
+        """The stiff part of d(vf)/dy (1/tau0), as `rodsde.stiff_jacobian`."""
+
+
+class RodDrift(AbstractRodDrift):
+    """The drift of `rod`. Its vector field is dy/dt = `rod.drift(t, y)` plus the Ito
+    drift of the positions (the twists' Ito correction is left to the geometric
+    update, which needs none)."""
+
+    rod: Rod
+
+    def vf(self, t, y, args):
+        return self.rod.drift(t, y) + self.rod.ito_drift(y)
+
+    def contr(self, t0, t1, **kwargs):
+        return t1 - t0
+
+    def prod(self, vf, control):
+        return control * vf
+
+    def rates(self, t, y, args):
+        rod = self.rod
+        r, theta = rod.configuration(t, y)
+        force, torque = rod.total_force(r, theta)
+        return rod.pack(rod.velocities(r, force), rod.spin_rates(t, torque))
+
+    def ito_drift(self, t, y, args):
+        return self.rod.ito_drift(y)
+
+    def advance(self, t0, t1, y0, dy):
+        rod = self.rod
+        r0, psi0 = rod.unpack(y0)
+        dr, spin = rod.unpack(dy)
+        r1 = r0 + dr
+        dphase = rod.drive.phase(t1) - rod.drive.phase(t0)
+        # The driven bond turns by exactly the drive angle; psi = theta - Theta(t).
+        spin = spin.at[0].set(dphase)
+        return rod.pack(r1, psi0 + (spin + rod.kinematic_twist(r0, r1) - dphase))
+
+    def stiff_jacobian(self, t, y, args, dense):
+        return stiff_jacobian(self.rod, t, y, dense=dense)
+
+
+class RodNoise(dfx.AbstractTerm):
+    """The noise of `rod` driven by `path`, a Brownian motion of shape
+    `(rod.noise_size,)`: G(y) dW with G = `rod.diffusion(t, y)`."""
+
+    rod: Rod
+    path: dfx.AbstractBrownianPath
+
+    def vf(self, t, y, args):
+        return self.rod.diffusion(t, y)
+
+    def contr(self, t0, t1, **kwargs):
+        return self.path.evaluate(t0, t1, **kwargs)
+
+    def prod(self, vf, control):
+        return vf @ control
+
+    def vf_prod(self, t, y, args, control):
+        # G dW without materialising G
+        return self.rod.noise_to_state(y, control)
+
