@@ -189,23 +189,29 @@ def solve_thermal(
     t0: Float[Array, ""],
     n_steps: int,
     dt: Float[Array, ""],
-    key: PRNGKeyArray,
+    key: PRNGKeyArray | None,
     *,
     save_every: int = 1,
     solver: dfx.AbstractSolver | None = None,
+    path: dfx.AbstractBrownianPath | None = None,
 ) -> Solution:
     """`n_steps` fixed steps of size `dt` from `t0`, saving every `save_every` steps.
 
-    The terms are `MultiTerm(RodDrift(rod), RodNoise(rod, path))` with the path
-    `StepBrownianPath((rod.noise_size,), key, dt)`: the noise of step k (counted from
-    t = 0) depends only on `key` and k, so consecutive calls continue the same
-    realisation. `n_steps` and `save_every` are static; `n_steps` must be a multiple
-    of `save_every`.
+    The terms are `MultiTerm(RodDrift(rod), RodNoise(rod, path))`. By default the path
+    is `StepBrownianPath((rod.noise_size,), key, dt)`: the noise of step k (counted
+    from t = 0) depends only on `key` and k, so consecutive calls continue the same
+    realisation. A `path` given (a Brownian motion of shape `(rod.noise_size,)`, e.g.
+    a `diffrax.VirtualBrownianTree` covering the run) is used instead, and `key` is
+    ignored. `n_steps` and `save_every` are static; `n_steps` must be a multiple of
+    `save_every`.
     """
     if n_steps % save_every != 0:
         raise ValueError(f"n_steps ({n_steps}) must be a multiple of save_every ({save_every}).")
     solver = GeometricEulerMaruyama() if solver is None else solver
-    path = StepBrownianPath((rod.noise_size,), key, dt)
+    if path is None:
+        if key is None:
+            raise ValueError("solve_thermal needs a key, or a Brownian path.")
+        path = StepBrownianPath((rod.noise_size,), key, dt)
     terms = dfx.MultiTerm(RodDrift(rod), RodNoise(rod, path))
     t1 = t0 + n_steps * dt
     sol = dfx.diffeqsolve(

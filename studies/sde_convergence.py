@@ -22,8 +22,8 @@ additive.
     python studies/sde_convergence.py            # 128 paths, dt = 2^-7 ... 2^-12 tau0
     python studies/sde_convergence.py --quick    # 24 paths, dt = 2^-7 ... 2^-10 (tests)
 
-Any Diffrax solver taking `terms = MultiTerm(ODETerm(drift), ControlTerm(diffusion, bm))`
-and `args = rod` can be measured (`convergence`); `--schemes` names `rodsde` solver
+Any solver that `rodsde.solve_thermal` takes (terms `MultiTerm(RodDrift(rod),
+RodNoise(rod, path))`) can be measured (`convergence`); `--schemes` names `rodsde` solver
 classes, constructed with no arguments. Writes sde_convergence.png and .json to --out.
 """
 
@@ -74,14 +74,6 @@ def model(hydrodynamics: bool = True) -> tuple[rs.Rod, Float[Array, " state"]]:
     return rod, rs.twirling_state(rod)
 
 
-def _drift(t, y, rod):
-    return rod.drift(t, y)
-
-
-def _diffusion(t, y, rod):
-    return rod.diffusion(t, y)
-
-
 @eqx.filter_jit
 def endpoints(
     solver: dfx.AbstractSolver,
@@ -92,33 +84,21 @@ def endpoints(
     *,
     t1: float,
     tol: float,
-    max_steps: int,
+    n_steps: int,
 ) -> Float[Array, "paths state"]:
-    """y(t1) from y(0) = `y0` by constant steps `dt` (tau0), one path per key (`keys` of
-    shape `(paths,)`).
+    """y(t1) from y(0) = `y0` by `n_steps` constant steps `dt` = t1 / n_steps (tau0),
+    one path per key (`keys` of shape `(paths,)`), with `rs.solve_thermal`.
 
     Path i is `VirtualBrownianTree(0, t1, tol, (rod.noise_size,), keys[i])`, so the same
-    keys give the same Brownian paths at every `dt`. `dt` is traced: one compilation per
-    solver and rod structure serves the whole step ladder. `t1`, `tol` and `max_steps`
-    (at least t1 / dt) are static.
+    keys give the same Brownian paths at every `dt`. `t1`, `tol` and `n_steps` are
+    static: one compilation per step size.
     """
 
     def one(key):
         bm = dfx.VirtualBrownianTree(0.0, t1, tol=tol, shape=(rod.noise_size,), key=key)
-        terms = dfx.MultiTerm(dfx.ODETerm(_drift), dfx.ControlTerm(_diffusion, bm))
-        sol = dfx.diffeqsolve(
-            terms,
-            solver,
-            t0=0.0,
-            t1=t1,
-            dt0=dt,
-            y0=y0,
-            args=rod,
-            saveat=dfx.SaveAt(t1=True),
-            stepsize_controller=dfx.ConstantStepSize(),
-            max_steps=max_steps,
-            adjoint=dfx.ForwardMode(),
-            throw=False,
+        t0 = jnp.asarray(0.0)
+        sol = rs.solve_thermal(
+            rod, y0, t0, n_steps, dt, None, save_every=n_steps, solver=solver, path=bm
         )
         return sol.ys[-1]
 
@@ -183,10 +163,9 @@ def convergence(
 
     `t1` and every step must be exact binary fractions with `t1 / dt` integer (powers of
     two), so that all grids hit nodes of the Brownian tree."""
-    max_steps = round(t1 / dt_ref)
     run = lambda dt: np.asarray(
         endpoints(
-            solver, rod, y0, jnp.asarray(dt), keys, t1=t1, tol=dt_ref / 2, max_steps=max_steps
+            solver, rod, y0, jnp.asarray(dt), keys, t1=t1, tol=dt_ref / 2, n_steps=round(t1 / dt)
         )
     )
     timer = time.perf_counter()

@@ -1,3 +1,4 @@
+import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -267,6 +268,27 @@ def test_chunks_continue_the_same_realisation(getkey):
     first = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 100, dt, key, save_every=100)
     second = rs.solve_thermal(rod, first.ys[-1], jnp.asarray(0.1), 100, dt, key, save_every=100)
     np.testing.assert_allclose(second.ys[-1], whole.ys[-1], rtol=1e-12, atol=1e-12)
+
+
+def test_given_brownian_path(getkey):
+    rod = _undriven_chain(n_bonds=4)
+    y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
+    t0 = jnp.asarray(0.0)
+    default = rs.solve_thermal(rod, y0, t0, 20, dt, key, save_every=20)
+    step_path = rs.StepBrownianPath((rod.noise_size,), key, dt)
+    given = rs.solve_thermal(rod, y0, t0, 20, dt, None, save_every=20, path=step_path)
+    np.testing.assert_array_equal(given.ys, default.ys)
+    # a tree is evaluated at the steps' times: two chunks see the noise of one run
+    tree = dfx.VirtualBrownianTree(0.0, 0.02, tol=5e-4, shape=(rod.noise_size,), key=key)
+    whole = rs.solve_thermal(rod, y0, t0, 20, dt, None, save_every=20, path=tree)
+    first = rs.solve_thermal(rod, y0, t0, 10, dt, None, save_every=10, path=tree)
+    second = rs.solve_thermal(
+        rod, first.ys[-1], jnp.asarray(0.01), 10, dt, None, save_every=10, path=tree
+    )
+    np.testing.assert_allclose(second.ys[-1], whole.ys[-1], rtol=1e-12, atol=1e-12)
+    assert not np.allclose(whole.ys[-1], default.ys[-1])
+    with pytest.raises(ValueError, match="key"):
+        rs.solve_thermal(rod, y0, t0, 20, dt, None)
 
 
 def test_ensembles_batch_over_keys_and_parameters(getkey):
