@@ -216,8 +216,9 @@ class Rod(eqx.Module):
     def forces(
         self, positions: Float[Array, "beads 3"], theta: Float[Array, " bonds"]
     ) -> tuple[Float[Array, "beads 3"], Float[Array, " bonds"]]:
-        """Elastic forces on the beads (k_BT/a) and torques about the tangents (k_BT);
-        see `rodsde._mechanics.elastic_forces`."""
+        """Elastic forces on the beads (k_BT/a), the variation of the energy at fixed
+        material frames (eq. 5a), and torques about the tangents m_k = -dE/dtheta_k at
+        fixed positions (k_BT)."""
         return elastic_forces(positions, theta, self.frame, *self._moduli())
 
     def _moduli(self):
