@@ -35,17 +35,47 @@ from ._mobility import (
     rotne_prager as rotne_prager,
     RotnePrager as RotnePrager,
 )
+from ._analysis import (
+    exponential_rate as exponential_rate,
+    first_crossing as first_crossing,
+    level_means as level_means,
+    linear_fit as linear_fit,
+    LinearFit as LinearFit,
+    parabola_fit as parabola_fit,
+    ParabolaFit as ParabolaFit,
+    running_mean as running_mean,
+)
+from ._follow import (
+    Chunk as Chunk,
+    collect as collect,
+    follow as follow,
+    frame_rate as frame_rate,
+    StopRule as StopRule,
+    Trajectory as Trajectory,
+)
 from ._observables import (
-    azimuth_rate as azimuth_rate,
     base_velocity as base_velocity,
-    classify as classify,
     crankshaft_frequency as crankshaft_frequency,
     end_radius as end_radius,
+    helicity as helicity,
+    Observables as Observables,
     observables as observables,
 )
+from ._states import (
+    classify as classify,
+    FOLD_EXTENSION as FOLD_EXTENSION,
+    is_folded as is_folded,
+    is_straight as is_straight,
+    OVERWHIRLING as OVERWHIRLING,
+    STRAIGHT_EXTENSION as STRAIGHT_EXTENSION,
+    STRAIGHT_RADIUS as STRAIGHT_RADIUS,
+    TRANSIENT as TRANSIENT,
+    TWIRLING as TWIRLING,
+)
 from ._plot import plot_run as plot_run
-from ._protocols import (
+from ._drive import (
     AbstractDrive as AbstractDrive,
+    change_drive as change_drive,
     ConstantDrive as ConstantDrive,
     step_ramp as step_ramp,
     StepDrive as StepDrive,

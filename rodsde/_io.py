@@ -18,7 +18,8 @@ __all__ = ["ResultsFile", "open_results"]
 
 _TIME_SERIES = {
     "end_radius": ("a", "distance R of the free end from the x axis"),
-    "chi": ("rad/tau0", "crankshaft frequency from the end azimuth between frames"),
+    "end_azimuth": ("rad", "azimuth of the free end about x, accumulated step by step"),
+    "chi": ("rad/tau0", "crankshaft frequency, time derivative of end_azimuth"),
     "chi_instantaneous": ("rad/tau0", "crankshaft frequency from deterministic velocities"),
     "base_torque": ("k_BT", "torque M exerted on the driven bond"),
     "base_velocity": ("a/tau0", "deterministic velocity of the base along x"),
@@ -27,6 +28,7 @@ _TIME_SERIES = {
     "energy_bend": ("k_BT", "bending energy"),
     "energy_twist": ("k_BT", "twisting energy"),
     "extension": ("1", "(x_end - x_base) / L"),
+    "frame_rotation": ("rad/tau0", "rotation rate of the frame the chunk was solved in"),
 }
 
 
@@ -73,6 +75,11 @@ class ResultsFile:
             f.variables["chunk"][n0:n1] = chunk
             f.attrs["chunks_done"] = chunk
             f.attrs["dt_last"] = float(dt_last)
+
+    def mark_stopped(self, reason: str) -> None:
+        """Record that the run ended early, and why (a `StopRule` reason)."""
+        with h5netcdf.File(self.path, "a") as f:
+            f.attrs["stopped"] = reason
 
     def progress(self) -> tuple[int, float]:
         """(last completed chunk index, last step size); (-1, nan) if none."""

@@ -36,7 +36,7 @@ from ._frames import (
     TransportFrame,
 )
 from ._mobility import AbstractMobility, FreeDraining, rotne_prager_pair, RotnePrager
-from ._protocols import AbstractDrive, ConstantDrive
+from ._drive import AbstractDrive, ConstantDrive
 from ._units import ReducedParameters
 
 

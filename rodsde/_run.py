@@ -7,17 +7,15 @@ import os
 import time
 from collections.abc import Callable
 
-import diffrax as dfx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
+from ._follow import follow, StopRule, TURN_WHEN
 from ._io import open_results, ResultsFile
-from ._observables import observables
-from ._protocols import ConstantDrive, StepDrive
 from ._rod import Rod
-from ._solve import max_stable_step, solve_deterministic, solve_thermal
+from ._solve import max_stable_step
 from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
 from ._units import critical_frequency_theory
 
@@ -44,6 +42,10 @@ class RunConfig:
     - `dt_safety`: fraction of the step limit used when `dt` is `None`.
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
+    - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
+      solved in the frame turning at the rod's crankshaft frequency (see
+      `rodsde.follow`); `None` stays in the lab frame.
+    - `stop`: a `StopRule` to end the run early (straightened, folded, steady).
     """
 
     t_end: float
@@ -55,6 +57,8 @@ class RunConfig:
     seed: int = 0
     rtol: float = 1e-6
     atol: float = 1e-6
+    turn_when: float | None = TURN_WHEN
+    stop: StopRule | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.t_end) and self.t_end > 0):
@@ -75,6 +79,13 @@ class RunConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}.")
+        if self.turn_when is not None and not (
+            math.isfinite(self.turn_when) and self.turn_when >= 0
+        ):
+            raise ValueError(f"turn_when must be finite and >= 0 (R/L) or None, got "
+                             f"{self.turn_when!r}.")
+        if self.seed < 0 or int(self.seed) != self.seed:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}.")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,23 +96,15 @@ class ChunkReport:
     chunks: int
     t: float
     end_radius: float
-    chi: float
+    chi: float  # mean over the chunk, from the accumulated end azimuth
     base_torque: float
     wall: float
     steps: int
+    frame_rotation: float = 0.0
+    stop: str | None = None
 
 
 KICK = 0.1  # largest thermal displacement of a bead per implicit step (a)
-
-
-def _drive_scale(rod: Rod) -> float:
-    """Largest |omega| the drive reaches (mu0 k_BT / a^2)."""
-    drive = rod.drive
-    if isinstance(drive, StepDrive):
-        return float(jnp.max(jnp.abs(drive.omegas)))
-    if isinstance(drive, ConstantDrive):
-        return abs(float(drive.omega))
-    return 0.0
 
 
 def thermal_step(
@@ -138,7 +141,7 @@ def thermal_step(
             omega_c = critical_frequency_theory(
                 rod.n_bonds, bend / rod.n_bonds, float(rod.rotational_mobility)
             )
-            scale = max(_drive_scale(rod), omega_c)
+            scale = max(float(rod.drive.peak()), omega_c)
             drive_bound = 2 * safety / scale
             temperature = float(rod.temperature)
             kick_bound = KICK**2 / (2 * temperature) if temperature > 0 else np.inf
@@ -210,85 +213,81 @@ def simulate(
     else:
         meta.update(solver="Kvaerno5 + PIDController", rtol=config.rtol, atol=config.atol)
 
-    start, y, dt_last = 0, y0, None
+    start, y, dt_last, azimuth = 0, y0, None, None
     if resume and os.path.exists(path):
         old = results.attributes()
-        if json_equal(old, meta):
-            done, dt_prev = results.progress()
-            if done >= 0:
-                _, positions, psi = results.last_frame()
-                y = rod.pack(jnp.asarray(positions), jnp.asarray(psi))
-                start = done + 1
-                dt_last = None if math.isnan(dt_prev) else dt_prev
-        else:
+        if not json_equal(old, meta):
             raise ValueError(
                 f"cannot resume {os.fspath(path)}: it was written with other parameters."
             )
+        done, dt_prev = results.progress()
+        if done >= 0:
+            last = open_results(path).isel(time=-1)
+            if str(last.attrs.get("stopped", "")) or done + 1 >= config.chunks:
+                return open_results(path)
+            y = rod.pack(jnp.asarray(last["positions"].values), jnp.asarray(last["psi"].values))
+            azimuth = float(last["end_azimuth"])
+            start = done + 1
+            dt_last = None if math.isnan(dt_prev) else dt_prev
     if start == 0:
         results.create(rod.n_bonds, meta)
-    key = jax.random.PRNGKey(config.seed)
-
-    for chunk in range(start, config.chunks):
-        wall = time.perf_counter()
-        t0 = chunk * chunk_time
-        if thermal:
-            sol = solve_thermal(
-                rod,
-                y,
-                jnp.asarray(t0),
-                steps_per_chunk,
-                jnp.asarray(dt),
-                key,
-                save_every=save_every,
-                solver=SCHEMES[config.scheme](),
+    chunks = follow(
+        rod,
+        y,
+        duration=(config.chunks - start) * chunk_time,
+        chunk_time=chunk_time,
+        saves_per_chunk=steps_per_chunk // save_every if thermal else config.saves_per_chunk,
+        t0=start * chunk_time,
+        first_chunk=start,
+        stop=config.stop,
+        end_azimuth=azimuth,
+        turn_when=config.turn_when,
+        rtol=config.rtol,
+        atol=config.atol,
+        dt0=dt_last,
+        dt=dt if thermal else None,
+        key=jax.random.PRNGKey(config.seed) if thermal else None,
+        solver=SCHEMES[config.scheme]() if thermal else None,
+    )
+    wall = time.perf_counter()
+    for chunk in chunks:
+        if len(chunk.ts):
+            positions = chunk.ys[:, : 3 * rod.n_beads].reshape(len(chunk.ts), rod.n_beads, 3)
+            obs = chunk.observables.as_dict()
+            obs["frame_rotation"] = np.full(len(chunk.ts), chunk.frame_rotation)
+            results.append(
+                chunk.index,
+                chunk.ts,
+                positions,
+                chunk.ys[:, 3 * rod.n_beads :],
+                obs,
+                chunk.dt_last,
             )
-        else:
-            ts = jnp.linspace(t0, t0 + chunk_time, config.saves_per_chunk + 1)
-            sol = solve_deterministic(
-                rod,
-                y,
-                ts,
-                rtol=config.rtol,
-                atol=config.atol,
-                # Always an array, so that every chunk reuses one compilation.
-                dt0=jnp.asarray(1e-4 * chunk_time if dt_last is None else dt_last),
-            )
-        ts, ys = np.asarray(sol.ts), np.asarray(sol.ys)
-        keep = np.all(np.isfinite(ys), axis=1) & np.isfinite(ts)
-        failed = bool(sol.result != dfx.RESULTS.successful) or not keep.all()
-        ts, ys = ts[keep], ys[keep]
-        # Observables of every saved frame, so that each chunk has the same shape and
-        # reuses one compilation; then drop the chunk's first frame, which is the
-        # previous chunk's last.
-        obs = observables(rod, ts, ys) if len(ts) else {}
-        if not thermal and chunk > 0 and keep[0]:
-            ts, ys = ts[1:], ys[1:]
-            obs = {k: v[1:] for k, v in obs.items()}
-        if len(ts):
-            positions = ys[:, : 3 * rod.n_beads].reshape(len(ts), rod.n_beads, 3)
-            results.append(chunk, ts, positions, ys[:, 3 * rod.n_beads :], obs, float(sol.dt_last))
-            y = jnp.asarray(ys[-1])
-        if failed:
-            reached = float(ts[-1]) if len(ts) else t0
+        if chunk.failed:
+            reached = float(chunk.ts[-1]) if len(chunk.ts) else chunk.index * chunk_time
             raise RuntimeError(
-                f"chunk {chunk} stopped at t = {reached:.6g} tau0 "
-                f"(solver result: {sol.result}); "
+                f"chunk {chunk.index} stopped at t = {reached:.6g} tau0 "
+                f"(solver result: {chunk.result}); "
                 f"frames up to there are saved in {os.fspath(path)}."
             )
-        dt_last = float(sol.dt_last)
+        if chunk.stop not in (None, "duration"):
+            results.mark_stopped(chunk.stop)
         if progress is not None:
             progress(
                 ChunkReport(
-                    chunk=chunk,
+                    chunk=chunk.index,
                     chunks=config.chunks,
-                    t=float(ts[-1]),
-                    end_radius=float(obs["end_radius"][-1]),
-                    chi=float(obs["chi"][-1]),
-                    base_torque=float(obs["base_torque"][-1]),
+                    t=float(chunk.ts[-1]),
+                    end_radius=float(chunk.observables.end_radius[-1]),
+                    chi=float(np.mean(chunk.observables.chi)),
+                    base_torque=float(chunk.observables.base_torque[-1]),
                     wall=time.perf_counter() - wall,
-                    steps=int(sol.num_steps),
+                    steps=chunk.num_steps,
+                    frame_rotation=chunk.frame_rotation,
+                    stop=chunk.stop,
                 )
             )
+        wall = time.perf_counter()
     return open_results(path)
 
 

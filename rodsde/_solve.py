@@ -33,12 +33,17 @@ class Solution(eqx.Module):
     - `ts`: save times (tau0), shape `(times,)`.
     - `ys`: states at `ts`, shape `(times, state)`.
     - `result`: a `diffrax.RESULTS` code (success, max_steps reached, ...).
+    - `end_azimuth`: azimuth of the free end about the x axis at `ts` (rad), accumulated
+      step by step inside the integration, so it does not alias however far apart the
+      saves are; starts from `atan2(z, y)` of the initial free end. Its time derivative
+      is the crankshaft frequency chi.
     - `num_steps`, `num_accepted_steps`, `num_rejected_steps`: solver statistics.
     - `dt_last`: the last step size taken (tau0), to restart the next chunk with.
     """
 
     ts: Float[Array, " times"]
     ys: Float[Array, "times state"]
+    end_azimuth: Float[Array, " times"]
     result: dfx.RESULTS
     num_steps: Array
     num_accepted_steps: Array
@@ -65,11 +70,47 @@ def _rotate_about_x(rod: Rod, ys, angles):
     return ys.at[:, :n3].set(r.reshape(len(angles), n3))
 
 
-def _solution(sol, dt_last):
+def _end_azimuth(rod: Rod):
+    """Azimuth of the free end, atan2(z, y), as a `SubSaveAt` function."""
+    k = 3 * (rod.n_beads - 1)
+    return lambda t, y, args: jnp.arctan2(y[k + 2], y[k + 1])
+
+
+def _wrap(angle):
+    return jnp.mod(angle + jnp.pi, 2 * jnp.pi) - jnp.pi
+
+
+def accumulated_azimuth(
+    az0: Float[Array, ""],
+    step_ts: Float[Array, " steps"],
+    step_az: Float[Array, " steps"],
+    ts: Float[Array, " times"],
+    az: Float[Array, " times"],
+) -> Float[Array, " times"]:
+    """Unwrapped azimuth at the save times `ts`, from the wrapped azimuth `step_az` at the
+    end of every solver step (`step_ts`, padded with inf after the last step) and the
+    wrapped azimuth `az` at the save times; `az0` at the start.
+
+    Each increment is taken between consecutive steps (or from the last step before a
+    save time), where it is small, so no multiple of 2 pi is lost."""
+    done = jnp.isfinite(step_ts)
+    previous = jnp.concatenate([az0[None], step_az[:-1]])
+    increments = jnp.where(done, _wrap(step_az - previous), 0.0)
+    unwrapped = az0 + jnp.cumsum(increments)
+    last = jnp.searchsorted(jnp.where(done, step_ts, jnp.inf), ts, side="right") - 1
+    before = last >= 0
+    index = jnp.maximum(last, 0)
+    base = jnp.where(before, unwrapped[index], az0)
+    base_raw = jnp.where(before, step_az[index], az0)
+    return base + _wrap(az - base_raw)
+
+
+def _solution(sol, dt_last, end_azimuth):
     stats = sol.stats
     return Solution(
         ts=sol.ts,
         ys=sol.ys,
+        end_azimuth=end_azimuth,
         result=sol.result,
         num_steps=stats["num_steps"],
         num_accepted_steps=stats["num_accepted_steps"],
@@ -161,6 +202,7 @@ def solve_deterministic(
 
 @eqx.filter_jit
 def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_rotation):
+    azimuth = _end_azimuth(rod)
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_implicit_drift),
         solver,
@@ -169,16 +211,27 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
         dt0=dt0,
         y0=y0,
         args=(rod, frame_rotation),
-        saveat=dfx.SaveAt(ts=ts),
+        saveat=dfx.SaveAt(
+            subs=[dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(steps=True, fn=azimuth)]
+        ),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4),
         max_steps=max_steps,
         throw=False,
     )
+    (save_ts, step_ts), (save_ys, step_az) = sol.ts, sol.ys
     # diffrax does not report the final step size; estimate it from the step count.
     span = ts[-1] - ts[0]
     dt_last = span / jnp.maximum(sol.stats["num_accepted_steps"], 1)
-    ys = _rotate_about_x(rod, sol.ys, frame_rotation * (sol.ts - ts[0]))
-    return _solution(eqx.tree_at(lambda s: s.ys, sol, ys), dt_last)
+    # The solver's states are in the turning frame: accumulate the end azimuth there,
+    # where it changes slowly, then add the frame's own turn.
+    turn = frame_rotation * (save_ts - ts[0])
+    az_frame = jax.vmap(lambda y: azimuth(None, y, None))(save_ys)
+    end_azimuth = (
+        accumulated_azimuth(azimuth(None, y0, None), step_ts, step_az, save_ts, az_frame) + turn
+    )
+    ys = _rotate_about_x(rod, save_ys, turn)
+    sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, ys))
+    return _solution(sol, dt_last, end_azimuth)
 
 
 @eqx.filter_jit
@@ -207,6 +260,7 @@ def solve_thermal(
         dfx.ODETerm(_drift), dfx.ControlTerm(lambda t, y, r: r.diffusion(t, y), bm)
     )
     t1 = t0 + n_steps * dt
+    azimuth = _end_azimuth(rod)
     sol = dfx.diffeqsolve(
         terms,
         solver,
@@ -215,17 +269,24 @@ def solve_thermal(
         dt0=dt,
         y0=y0,
         args=rod,
-        saveat=dfx.SaveAt(steps=save_every),
+        saveat=dfx.SaveAt(
+            subs=[dfx.SubSaveAt(steps=save_every), dfx.SubSaveAt(steps=True, fn=azimuth)]
+        ),
         stepsize_controller=dfx.ConstantStepSize(),
         adjoint=dfx.DirectAdjoint(),
         max_steps=n_steps,
         throw=False,
     )
     n_save = n_steps // save_every
-    return _solution(
-        eqx.tree_at(lambda s: (s.ts, s.ys), sol, (sol.ts[:n_save], sol.ys[:n_save])),
-        jnp.asarray(dt, dtype=float),
-    )
+    (save_ts, _), (save_ys, step_az) = sol.ts, sol.ys
+    # Every step's increment of the end azimuth is small (the thermal kick is a fraction
+    # of a bond), so the accumulated angle keeps every turn the end made.
+    az0 = azimuth(None, y0, None)
+    previous = jnp.concatenate([az0[None], step_az[:-1]])
+    unwrapped = az0 + jnp.cumsum(_wrap(step_az - previous))
+    end_azimuth = unwrapped[save_every - 1 :: save_every][:n_save]
+    sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts[:n_save], save_ys[:n_save]))
+    return _solution(sol, jnp.asarray(dt, dtype=float), end_azimuth)
 
 
 @eqx.filter_jit

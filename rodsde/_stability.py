@@ -17,7 +17,7 @@ import scipy.optimize
 from jaxtyping import Array, Float
 
 from ._frames import LabFrame
-from ._protocols import ConstantDrive
+from ._drive import ConstantDrive
 from ._rod import Rod
 from ._shapes import twirling_state
 

@@ -37,12 +37,12 @@ def measure(rod, omega, gamma_guess, n_save=80):
     t_end = 4.5 / gamma_guess
     ts = jnp.linspace(0.0, t_end, n_save)
     sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-7, atol=1e-7)
-    obs = rs.observables(rod, sol.ts, sol.ys)
-    radius = obs["end_radius"] / rod.n_bonds
+    obs = rs.observables(rod, sol.ts, sol.ys, sol.end_azimuth)
+    radius = obs.end_radius / rod.n_bonds
     t = np.asarray(sol.ts)
     window = (radius > 0.01) & (radius < 0.1) & (t > 0.3 * t_end / 4.5)
     gamma = float(np.polyfit(t[window], np.log(radius[window]), 1)[0])
-    chi = float(np.median(obs["chi"][window]))
+    chi = float(np.median(obs.chi[window]))
     return gamma, chi, int(window.sum()), int(sol.num_steps)
 
 

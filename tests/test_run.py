@@ -88,14 +88,14 @@ def test_failed_chunk_keeps_frames(tmp_path):
     rod = rs.Rod.from_reduced(params, hydrodynamics=False)
     path = tmp_path / "f.nc"
     config = rs.RunConfig(t_end=0.02, chunks=2, saves_per_chunk=2, rtol=1e-8, atol=1e-8)
-    import rodsde._run as run_module
+    import rodsde._follow as run_module
 
     original = run_module.solve_deterministic
     calls = []
 
     def limited(*args, **kwargs):
         calls.append(1)
-        return original(*args, **kwargs, max_steps=10_000 if len(calls) == 1 else 2)
+        return original(*args, **{**kwargs, "max_steps": 10_000 if len(calls) == 1 else 2})
 
     run_module.solve_deterministic = limited
     try:

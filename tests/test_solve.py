@@ -20,7 +20,7 @@ def test_below_critical_frequency_a_kick_decays_at_the_linear_rate():
     y0 = rs.twirling_state(rod, rs.arc(rod, 0.05))
     ts = jnp.linspace(0.0, 6.0 / abs(gamma), 61)
     sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-8, atol=1e-10)
-    radius = np.asarray(rs.observables(rod, sol.ts, sol.ys)["end_radius"])
+    radius = np.asarray(rs.observables(rod, sol.ts, sol.ys, sol.end_azimuth).end_radius)
     assert radius[-1] < 0.01 * radius[0]
     late = slice(20, None)
     rate = np.polyfit(np.asarray(sol.ts)[late], np.log(radius[late]), 1)[0]

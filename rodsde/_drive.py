@@ -12,7 +12,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 
-__all__ = ["AbstractDrive", "ConstantDrive", "StepDrive", "step_ramp"]
+__all__ = ["AbstractDrive", "ConstantDrive", "StepDrive", "step_ramp", "change_drive"]
 
 
 class AbstractDrive(eqx.Module):
@@ -25,6 +25,10 @@ class AbstractDrive(eqx.Module):
     @abc.abstractmethod
     def phase(self, t: Float[ArrayLike, ""]) -> Float[Array, ""]:
         """Drive angle Theta(t) = integral of omega from 0 to t (rad)."""
+
+    @abc.abstractmethod
+    def peak(self) -> Float[Array, ""]:
+        """Largest |omega| the drive reaches."""
 
 
 class ConstantDrive(AbstractDrive):
@@ -40,6 +44,9 @@ class ConstantDrive(AbstractDrive):
 
     def phase(self, t):
         return self.omega * t
+
+    def peak(self):
+        return jnp.abs(self.omega)
 
 
 class StepDrive(AbstractDrive):
@@ -67,6 +74,9 @@ class StepDrive(AbstractDrive):
         before = self.hold * (jnp.cumsum(self.omegas) - self.omegas)
         return before[k] + self.omegas[k] * (t - k.astype(self.hold.dtype) * self.hold)
 
+    def peak(self):
+        return jnp.max(jnp.abs(self.omegas))
+
     def level_times(self) -> Float[Array, " levels"]:
         """Start time of every level (tau0)."""
         return jnp.arange(self.omegas.shape[0], dtype=self.hold.dtype) * self.hold
@@ -83,3 +93,28 @@ def step_ramp(start: float, stop: float, step: float, hold: float, down: bool = 
     up = start + step * np.arange(n + 1)
     levels = np.concatenate([up, up[-2::-1]]) if down else up
     return StepDrive(levels, hold)
+
+
+def change_drive(rod, y: Float[Array, " state"], t: float, drive: "AbstractDrive | float"):
+    """The rod with a new drive from time `t` on, and its state `y` re-expressed so that
+    the absolute twist angles theta = psi + Theta(t) are continuous across the change.
+
+    **Arguments:**
+
+    - `rod`: a `rodsde.Rod`.
+    - `y`: its state at `t` (co-rotating angles psi are relative to the drive phase).
+    - `t`: the time of the change (tau0).
+    - `drive`: the new `AbstractDrive`, or a frequency omega for a `ConstantDrive`.
+
+    **Returns:** `(rod, y)` with the new drive.
+    """
+    import equinox as eqx
+
+    if not isinstance(drive, AbstractDrive):
+        value = np.asarray(drive, dtype=float)
+        if value.shape != () or not np.isfinite(value):
+            raise ValueError(f"drive (omega) must be a finite scalar, got {drive!r}.")
+        drive = ConstantDrive(value)
+    new = eqx.tree_at(lambda m: m.drive, rod, drive)
+    r, psi = rod.unpack(jnp.asarray(y, dtype=float))
+    return new, new.pack(r, psi + rod.drive.phase(t) - drive.phase(t))

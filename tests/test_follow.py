@@ -1,0 +1,79 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rodsde as rs
+
+
+def _whirling_rod():
+    # Below omega_c a kick decays while the end circles at the linear-stability chi.
+    params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 0.9)
+    return params, rs.Rod.from_reduced(params, hydrodynamics=False)
+
+
+def test_end_azimuth_does_not_alias_with_coarse_saves():
+    params, rod = _whirling_rod()
+    gamma, chi = rs.growth_rate(rod, params.omega)
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.3))
+    t_end = 4 / abs(gamma)
+    fine = rs.solve_deterministic(rod, y0, jnp.linspace(0, t_end, 41), rtol=1e-8, atol=1e-8)
+    coarse = rs.solve_deterministic(rod, y0, jnp.linspace(0, t_end, 3), rtol=1e-8, atol=1e-8)
+    # saving does not change the steps, so the accumulated angles agree to rounding
+    np.testing.assert_allclose(coarse.end_azimuth, fine.end_azimuth[::20], atol=1e-9)
+    spacing = t_end / 2
+    assert chi * spacing > np.pi  # the save interval would alias a frame-to-frame estimate
+    # the mean whirl rate over the last interval is the linear-stability chi (the kick
+    # has decayed to the leading mode by then; 1e-3 is its residual transient)
+    measured = (coarse.end_azimuth[-1] - coarse.end_azimuth[-2]) / spacing
+    assert float(measured) == pytest.approx(chi, rel=1e-3)
+    r = np.asarray(coarse.ys[:, 3 * rod.n_bonds : 3 * rod.n_beads])
+    naive = np.diff(np.unwrap(np.arctan2(r[:, 2], r[:, 1])))[-1] / spacing
+    assert abs(naive - chi) > 0.5 * chi
+
+
+def test_thermal_end_azimuth_is_independent_of_the_save_interval(getkey):
+    # The same noise (keyed on the step index) saved every step or every 50 steps:
+    # the accumulated azimuth at the common frames is the same, although the floppy
+    # end, close to the axis, turns by more than pi between coarse saves.
+    rod = rs.Rod(n_bonds=4, bend_modulus=2.0, twist_modulus=2.0, temperature=1.0, drive=3.0)
+    y0 = rs.straight(rod)
+    key, dt = jax.random.PRNGKey(1), jnp.asarray(2e-3)
+    fine = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 2000, dt, key, save_every=1)
+    coarse = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 2000, dt, key, save_every=50)
+    np.testing.assert_allclose(coarse.ys, fine.ys[49::50], atol=1e-12)
+    np.testing.assert_allclose(coarse.end_azimuth, fine.end_azimuth[49::50], atol=1e-9)
+    assert np.max(np.abs(np.diff(np.asarray(coarse.end_azimuth)))) > np.pi
+
+
+def test_follow_stops_when_straightened_and_continues_the_azimuth():
+    params, rod = _whirling_rod()
+    gamma, chi = rs.growth_rate(rod, params.omega)
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.3))
+    chunk = 1 / abs(gamma)
+    stop = rs.StopRule(straightened=0.01)
+    chunks = list(
+        rs.follow(rod, y0, duration=40 * chunk, chunk_time=chunk, saves_per_chunk=4, stop=stop,
+                  rtol=1e-8, atol=1e-8)
+    )
+    assert chunks[-1].stop == "straightened" and len(chunks) < 40
+    assert all(c.stop is None for c in chunks[:-1])
+    run = rs.collect(iter(chunks))
+    assert np.all(np.diff(run.ts) > 0)
+    # one azimuth across chunk boundaries: chi stays near the linear value throughout
+    late = run.observables.chi[len(run.ts) // 2 :]
+    np.testing.assert_allclose(late, chi, rtol=0.02)
+    assert rs.classify(float(run.observables.extension[-1]),
+                       float(run.observables.end_radius[-1]) / rod.n_bonds) == rs.TWIRLING
+
+
+def test_bad_follow_arguments_are_refused():
+    _, rod = _whirling_rod()
+    y0 = rs.straight(rod)
+    with pytest.raises(ValueError, match="chunk_time must be finite and > 0"):
+        next(rs.follow(rod, y0, duration=1.0, chunk_time=0.0))
+    with pytest.raises(ValueError, match="folded_chunks must be an integer >= 1"):
+        rs.StopRule(folded_chunks=0)
+    thermal = rs.Rod(n_bonds=4, bend_modulus=2.0, twist_modulus=2.0, temperature=1.0)
+    with pytest.raises(ValueError, match="needs the step dt"):
+        next(rs.follow(thermal, rs.straight(thermal), duration=1.0, chunk_time=0.1))
