@@ -1,32 +1,40 @@
-"""Figures in the style of the paper's Fig. 1(a-d)."""
+"""Figures in the style of the paper's Fig. 1(a-d).
 
-import matplotlib
+Built on `matplotlib.figure.Figure` directly, without pyplot, so that plotting neither
+selects a backend nor registers figures with pyplot's state.
+"""
 
+import os
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+import matplotlib as mpl
 import numpy as np
 import xarray as xr
+from matplotlib.figure import Figure
 
 
 __all__ = ["plot_run"]
 
 
-def plot_run(ds: xr.Dataset, path=None, n_snapshots: int = 8, omega_c: float | None = None):
+def plot_run(
+    ds: xr.Dataset,
+    path: str | os.PathLike | None = None,
+    n_snapshots: int = 8,
+    omega_c: float | None = None,
+) -> Figure:
     """Snapshots (side and end views), R(t)/L, chi(t) and M(t) of a results dataset.
 
-    Times are shown in tau0 (and in 1/omega_c if `omega_c` is given); saves to `path`
-    when given. Returns the figure.
+    Times are shown in tau0 (and in 1/omega_c if `omega_c` is given, in rad/tau0); saves
+    to `path` when given. Returns the `matplotlib.figure.Figure`.
     """
     t = ds["time"].values
     pos = ds["positions"].values
     n_bonds = pos.shape[1] - 1
-    fig = plt.figure(figsize=(11, 7.5), constrained_layout=True)
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
     grid = fig.add_gridspec(3, 2, width_ratios=[1.1, 1])
     side = fig.add_subplot(grid[0:2, 0])
     end = fig.add_subplot(grid[2, 0])
     picks = np.unique(np.linspace(0, len(t) - 1, n_snapshots).round().astype(int))
-    colours = plt.cm.viridis(np.linspace(0, 1, len(picks)))
+    colours = mpl.colormaps["viridis"](np.linspace(0, 1, len(picks)))
     for k, c in zip(picks, colours):
         side.plot(pos[k, :, 0], pos[k, :, 1], "-o", ms=2, color=c, label=f"t = {t[k]:.3g}")
         end.plot(pos[k, :, 1], pos[k, :, 2], "-", color=c)
