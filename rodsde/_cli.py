@@ -1,6 +1,7 @@
 """The `rodsde` command line."""
 
 import argparse
+import importlib.metadata
 import json
 import math
 import os
@@ -21,6 +22,10 @@ def _positive_int(text, minimum=1):
     if value < minimum:
         raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
     return value
+
+
+def _nonnegative_int(text):
+    return _positive_int(text, minimum=0)
 
 
 def _bonds(text):
@@ -84,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Elastohydrodynamics of a rotating elastic filament (reduced units: "
         "length a, energy k_BT, time tau0 = a^2/(mu0 k_BT)).",
     )
+    parser.add_argument(
+        "--version", action="version", version=f"rodsde {importlib.metadata.version('rodsde')}"
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser(
         "run",
@@ -110,10 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--seed",
-        type=_positive_int,
+        type=_nonnegative_int,
         default=0,
         metavar="S",
-        help="random seed of the thermal noise (default 0)",
+        help="random seed of the thermal noise, >= 0 (default 0)",
     )
     run.add_argument(
         "--t-end",

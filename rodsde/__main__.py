@@ -1,0 +1,8 @@
+"""`python -m rodsde`: the `rodsde` command line."""
+
+import sys
+
+from ._cli import main
+
+
+sys.exit(main())

@@ -1,0 +1,55 @@
+import argparse
+import subprocess
+import sys
+
+import pytest
+
+import rodsde as rs
+from rodsde._cli import build_parser
+
+
+def _subparsers(parser):
+    (action,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices
+
+
+@pytest.mark.parametrize("command", sorted(_subparsers(build_parser())))
+def test_every_default_round_trips(command):
+    parser = build_parser()
+    defaults = vars(parser.parse_args([command]))
+    checked = 0
+    for action in _subparsers(parser)[command]._actions:
+        if not action.option_strings or action.nargs == 0 or action.default is None:
+            continue  # help, flags, and options whose default means "choose for me"
+        option = max(action.option_strings, key=len)
+        parsed = vars(parser.parse_args([command, option, str(action.default)]))
+        assert parsed == defaults, option
+        checked += 1
+    assert checked >= 3
+
+
+def test_seed_zero_is_accepted_and_negative_refused(capsys):
+    parser = build_parser()
+    assert parser.parse_args(["run", "--seed", "0"]).seed == 0
+    with pytest.raises(SystemExit) as exit_:
+        parser.parse_args(["run", "--seed", "-1"])
+    assert exit_.value.code == 2
+    assert "--seed: must be >= 0, got -1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("entry", [["-m", "rodsde"], ["-m", "rodsde._cli"]])
+def test_version(entry):
+    proc = subprocess.run([sys.executable, *entry, "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"rodsde {rs.__version__}"
+
+
+def test_python_dash_m_rodsde_runs_the_command_line():
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde", "critical", "--help"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: rodsde critical")
+    proc = subprocess.run([sys.executable, "-m", "rodsde"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith("rodsde: error:")
