@@ -29,6 +29,7 @@ from ._frames import (
 )
 from ._io import open_results as open_results, ResultsFile as ResultsFile
 from ._jacobian import force_jacobian as force_jacobian, stiff_jacobian as stiff_jacobian
+from ._memory import check_memory as check_memory
 from ._mobility import (
     AbstractMobility as AbstractMobility,
     FreeDraining as FreeDraining,

@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+from ._memory import check_memory
+
 
 DEFAULT_KICK = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
 
@@ -412,8 +414,9 @@ def _run(args) -> int:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _enable_compilation_cache()
     try:
+        check_memory(args.bonds)  # before any JAX work
+        _enable_compilation_cache()
         if args.command == "run":
             return _run(args)
         if args.command == "critical":

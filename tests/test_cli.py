@@ -53,3 +53,29 @@ def test_python_dash_m_rodsde_runs_the_command_line():
     proc = subprocess.run([sys.executable, "-m", "rodsde"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1].startswith("rodsde: error:")
+
+
+def test_check_memory():
+    need = rs.check_memory(30, available=2**40)
+    assert 0 < need < 2**30
+    with pytest.raises(ValueError, match=r"^n_bonds = 3000 needs about .* GiB .*; this machine "):
+        rs.check_memory(3000, available=2**20)
+    with pytest.raises(ValueError, match="n_bonds must be an integer >= 1"):
+        rs.check_memory(0)
+
+
+@pytest.mark.parametrize("command", ["run", "critical"])
+def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
+    out = ["--out", str(tmp_path / "out")] if command == "run" else []
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde", command, "--bonds", "100000", *out],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"rodsde {command}: error: n_bonds = 100000 needs about ")
+    assert lines[0].endswith(" available.") and "TiB" in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,80 @@
+"""Refuse a filament whose dense matrices cannot fit in this machine's memory.
+
+The Rotne-Prager mobility couples every pair of beads, so a rod of N bonds holds dense
+3(N+1) x 3(N+1) float64 matrices: the mobility, the effective mobility and its Cholesky
+factor, the diffusion matrix, and the Jacobians and factorisations of the implicit
+solvers and of the stability analysis, which act on the whole state of 4N + 3 entries.
+Measured peaks (`rodsde run` and `rodsde critical`) stay below `_MATRICES` such matrices
+on top of the baseline of the Python process.
+"""
+
+import os
+
+
+__all__ = ["check_memory"]
+
+_MATRICES = 12  # dense 3(N+1) x 3(N+1) float64 matrices alive at the peak
+
+
+def _estimate(n_bonds: int) -> int:
+    """Peak bytes of the dense matrices of a rod of `n_bonds` bonds."""
+    m = 3 * (n_bonds + 1)
+    return _MATRICES * 8 * m * m
+
+
+def _available() -> int | None:
+    """Bytes of memory this process can still use, or None if unknown."""
+    available = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    available = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if available is None:
+        try:
+            available = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, ValueError, AttributeError):
+            return None
+    try:  # a container's own limit (cgroup v2), if lower
+        with open("/sys/fs/cgroup/memory.max") as f:
+            limit = f.read().strip()
+        with open("/sys/fs/cgroup/memory.current") as f:
+            used = int(f.read().strip())
+        if limit != "max":
+            available = min(available, int(limit) - used)
+    except (OSError, ValueError):
+        pass
+    return available if available > 0 else None
+
+
+def _format_bytes(count: int) -> str:
+    n = float(count)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            break
+        n /= 1024
+    return f"{n:.1f} {unit}" if n < 10 else f"{n:.0f} {unit}"
+
+
+def check_memory(n_bonds: int, available: int | None = None) -> int:
+    """Refuse a rod whose dense matrices would not fit in memory.
+
+    Estimates the peak bytes of the dense 3(N+1) x 3(N+1) float64 matrices for
+    `n_bonds` = N and compares them with `available` bytes (default: this machine's
+    available memory, from `/proc/meminfo`; no check where that is unknown). Returns
+    the estimate in bytes; raises `ValueError` if it exceeds what is available.
+    """
+    if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 1:
+        raise ValueError(f"n_bonds must be an integer >= 1, got {n_bonds!r}.")
+    need = _estimate(int(n_bonds))
+    if available is None:
+        available = _available()
+    if available is not None and need > available:
+        raise ValueError(
+            f"n_bonds = {int(n_bonds)} needs about {_format_bytes(need)} for the dense "
+            f"mobility matrices; this machine has {_format_bytes(available)} available."
+        )
+    return need
