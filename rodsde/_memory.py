@@ -1,11 +1,12 @@
 """Refuse a filament whose dense matrices cannot fit in this machine's memory.
 
 The Rotne-Prager mobility couples every pair of beads, so a rod of N bonds holds dense
-3(N+1) x 3(N+1) float64 matrices: the mobility, the effective mobility and its Cholesky
-factor, the diffusion matrix, and the Jacobians and factorisations of the implicit
-solvers and of the stability analysis, which act on the whole state of 4N + 3 entries.
-Measured peaks (`rodsde run` and `rodsde critical`) stay below `_MATRICES` such matrices
-on top of the baseline of the Python process.
+float64 matrices of side m = 3(N+1): the mobility, the effective mobility, its Cholesky
+factor, the noise factor, and of side about 4m/3 (the whole state, 4N + 3 entries) the
+diffusion matrix and the implicit solvers' Jacobian and its factorisation, or the
+stability Jacobian and its eigenvectors. Counted with a few temporaries that is
+`_MATRICES` matrices of side m at the peak. This bounds only the part that grows as N^2;
+the process itself (compiled code included) needs a few GiB more.
 """
 
 import os
