@@ -51,6 +51,7 @@ from ._protocols import (
     step_ramp as step_ramp,
     StepDrive as StepDrive,
 )
+from ._provenance import provenance as provenance
 from ._rod import Rod as Rod
 from ._run import (
     ChunkReport as ChunkReport,

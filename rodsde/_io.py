@@ -2,16 +2,23 @@
 
 A file holds the saved trajectory (time, positions, co-rotating twists), every observable,
 and as attributes all parameters in reduced and SI units, the solver and its step, the
-seed and the package version. It grows along an unlimited `time` dimension, one chunk at
-a time, so a long run that stops keeps everything up to its last chunk and can resume.
+seed, CF-1.8 global attributes and the provenance of the run (`provenance_json`: package
+versions, git commit, date, host, command line). It grows along an unlimited `time`
+dimension, one chunk at a time, so a long run that stops keeps everything up to its last
+chunk and can resume.
+
 """
 
 import json
 import os
+import shlex
 
 import h5netcdf
+import h5py
 import numpy as np
 import xarray as xr
+
+from ._provenance import provenance
 
 
 __all__ = ["ResultsFile", "open_results"]
@@ -29,34 +36,72 @@ _TIME_SERIES = {
     "extension": ("1", "(x_end - x_base) / L"),
 }
 
+_TITLE = "Elastohydrodynamics of a rotating elastic filament (bead chain, rodsde)"
+_REFERENCES = (
+    "H. Wada and R. R. Netz, Non-equilibrium hydrodynamics of a rotating filament, "
+    "Europhys. Lett. 75, 645 (2006)"
+)
+_CHUNK_BYTES = 2**16  # target size of one HDF5 chunk before compression
+_COMPRESSION = dict(compression="gzip", compression_opts=4, shuffle=True)
+
 
 class ResultsFile:
     """Writer for one run's results file at `path`."""
 
     def __init__(self, path: str | os.PathLike):
         self.path = os.fspath(path)
+        self._written = False
 
     def create(self, n_bonds: int, attrs: dict) -> None:
-        """Create the file with its dimensions and attributes (overwrites)."""
-        with h5netcdf.File(self.path, "w") as f:
-            f.dimensions = {
+        """Create the file with its dimensions and attributes (overwrites).
+
+        `attrs` (nested dicts of numbers, strings, booleans, None, arrays) are stored
+        flattened, and nested as the JSON string `attributes_json` that `attributes`
+        returns; the provenance of this process is stored apart, in `provenance_json`.
+        """
+        record = provenance()
+        # Free space is reused across appends instead of leaking as chunks grow.
+        with h5netcdf.File(self.path, "w", fs_strategy="fsm", fs_persist=True) as f:
+            sizes = {
                 "time": None,
                 "bead": n_bonds + 1,
                 "bond": n_bonds,
                 "vertex": n_bonds - 1,
                 "xyz": 3,
             }
-            _var(f, "time", ("time",), "tau0", "time, in tau0 = a^2 / (mu0 k_BT)")
-            _var(f, "positions", ("time", "bead", "xyz"), "a", "bead positions")
-            _var(f, "psi", ("time", "bond"), "rad", "twist angles minus drive phase")
-            _var(f, "twist_density", ("time", "vertex"), "rad/a", "Omega_3")
+            f.dimensions = sizes
+            xyz = f.create_variable("xyz", ("xyz",), h5py.string_dtype())
+            xyz[:] = np.array(["x", "y", "z"], dtype=object)
+            xyz.attrs["long_name"] = "Cartesian component"
+
+            def var(name, dims, units, long_name, dtype="f8"):
+                row = int(np.prod([sizes[d] for d in dims[1:]], dtype=int))
+                frames = max(1, min(4096, _CHUNK_BYTES // (8 * row)))
+                chunks = (frames, *(sizes[d] for d in dims[1:]))
+                v = f.create_variable(name, dims, dtype, chunks=chunks, **_COMPRESSION)
+                v.attrs["units"] = units
+                v.attrs["long_name"] = long_name
+
+            var("time", ("time",), "tau0", "time, in tau0 = a^2 / (mu0 k_BT)")
+            var("positions", ("time", "bead", "xyz"), "a", "bead positions")
+            var("psi", ("time", "bond"), "rad", "twist angles minus drive phase")
+            var("twist_density", ("time", "vertex"), "rad/a", "Omega_3")
             for name, (units, long_name) in _TIME_SERIES.items():
-                _var(f, name, ("time",), units, long_name)
-            _var(f, "chunk", ("time",), "1", "index of the chunk that wrote the frame", "i8")
+                var(name, ("time",), units, long_name)
+            var("chunk", ("time",), "1", "index of the chunk that wrote the frame", "i8")
             f.attrs.update(_flatten(attrs))
+            f.attrs.update(
+                Conventions="CF-1.8",
+                title=_TITLE,
+                source=f"rodsde {record['versions']['rodsde']}",
+                history=_history_line(record, "created"),
+                references=_REFERENCES,
+            )
             f.attrs["attributes_json"] = json.dumps(attrs, default=_jsonable)
+            f.attrs["provenance_json"] = json.dumps([record], default=_jsonable)
             f.attrs["chunks_done"] = -1
             f.attrs["dt_last"] = np.nan
+        self._written = True
 
     def append(self, chunk: int, ts, positions, psi, obs: dict, dt_last: float) -> None:
         """Append one chunk of frames and record it as done."""
@@ -73,6 +118,18 @@ class ResultsFile:
             f.variables["chunk"][n0:n1] = chunk
             f.attrs["chunks_done"] = chunk
             f.attrs["dt_last"] = float(dt_last)
+            if not self._written:
+                # Another process continues this file: record it too.
+                record = provenance()
+                f.attrs["history"] = (
+                    f"{f.attrs.get('history', '')}\n"
+                    f"{_history_line(record, f'resumed at chunk {chunk}')}"
+                ).strip()
+                previous = json.loads(f.attrs.get("provenance_json", "[]"))
+                f.attrs["provenance_json"] = json.dumps(
+                    [*previous, dict(record, resumed_at_chunk=chunk)], default=_jsonable
+                )
+        self._written = True
 
     def progress(self) -> tuple[int, float]:
         """(last completed chunk index, last step size); (-1, nan) if none."""
@@ -89,6 +146,7 @@ class ResultsFile:
             )
 
     def attributes(self) -> dict:
+        """The `attrs` given to `create` (not the provenance)."""
         with h5netcdf.File(self.path, "r") as f:
             return json.loads(f.attrs["attributes_json"])
 
@@ -99,10 +157,8 @@ def open_results(path: str | os.PathLike) -> xr.Dataset:
         return ds.load()
 
 
-def _var(f, name, dims, units, long_name, dtype="f8"):
-    v = f.create_variable(name, dims, dtype)
-    v.attrs["units"] = units
-    v.attrs["long_name"] = long_name
+def _history_line(record: dict, what: str) -> str:
+    return f"{record['date']}: {what} by {shlex.join(record['command']) or 'python'}"
 
 
 def _jsonable(x):
