@@ -7,11 +7,25 @@ versions, git commit, date, host, command line). It grows along an unlimited `ti
 dimension, one chunk at a time, so a long run that stops keeps everything up to its last
 chunk and can resume.
 
+Every change is atomic. HDF5 updates a file in place, and a process killed while it
+resizes or writes can leave a file that no longer opens. So `create` writes a new file,
+and `append` a copy of the current one extended by the chunk, to a temporary file
+`.NAME.HOST.PID.tmp` in the same directory, flushes it to disk (`fsync`) and then
+renames it over NAME (`os.replace`, atomic on POSIX and Windows). Whenever the process
+is killed, NAME is the file as it was after some completed chunk, and the path stays one
+plain netCDF file that any tool opens directly. The price is a copy of the file per
+chunk, O(file size): the copy moves compressed bytes without decoding them, about
+30 ms for a 20 MiB file, and an append to the file of the default run (N = 30, 20
+frames a chunk) takes about 50 ms in all, against seconds of integration per chunk. A
+temporary file left by a killed process is removed by the next write on the same host.
 """
 
+import contextlib
 import json
 import os
 import shlex
+import shutil
+import socket
 
 import h5netcdf
 import h5py
@@ -60,8 +74,11 @@ class ResultsFile:
         returns; the provenance of this process is stored apart, in `provenance_json`.
         """
         record = provenance()
-        # Free space is reused across appends instead of leaking as chunks grow.
-        with h5netcdf.File(self.path, "w", fs_strategy="fsm", fs_persist=True) as f:
+        with (
+            _replacing(self.path, copy=False) as tmp,
+            # Free space is reused across appends instead of leaking as chunks grow.
+            h5netcdf.File(tmp, "w", fs_strategy="fsm", fs_persist=True) as f,
+        ):
             sizes = {
                 "time": None,
                 "bead": n_bonds + 1,
@@ -104,8 +121,8 @@ class ResultsFile:
         self._written = True
 
     def append(self, chunk: int, ts, positions, psi, obs: dict, dt_last: float) -> None:
-        """Append one chunk of frames and record it as done."""
-        with h5netcdf.File(self.path, "a") as f:
+        """Append one chunk of frames and record it as done, atomically."""
+        with _replacing(self.path, copy=True) as tmp, h5netcdf.File(tmp, "a") as f:
             n0 = f.dimensions["time"].size
             n1 = n0 + len(ts)
             f.resize_dimension("time", n1)
@@ -159,6 +176,63 @@ def open_results(path: str | os.PathLike) -> xr.Dataset:
 
 def _history_line(record: dict, what: str) -> str:
     return f"{record['date']}: {what} by {shlex.join(record['command']) or 'python'}"
+
+
+def _temp_prefix(name: str) -> str:
+    return f".{name}.{socket.gethostname()}."
+
+
+def _remove_stale(directory: str, name: str) -> None:
+    """Remove temporary files that killed processes on this host left behind."""
+    prefix = _temp_prefix(name)
+    try:
+        entries = os.listdir(directory or ".")
+    except OSError:
+        return
+    for entry in entries:
+        if not (entry.startswith(prefix) and entry.endswith(".tmp")):
+            continue
+        pid = entry[len(prefix) : -len(".tmp")]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            with contextlib.suppress(OSError):
+                os.remove(os.path.join(directory, entry))
+        except OSError:
+            pass  # alive, or not ours to judge
+
+
+@contextlib.contextmanager
+def _replacing(path: str, copy: bool):
+    """Yield a temporary path in `path`'s directory (a copy of `path` if `copy`); on
+    success flush it to disk and rename it over `path`, on failure remove it."""
+    target = os.path.realpath(path)
+    directory, name = os.path.split(target)
+    _remove_stale(directory, name)
+    tmp = os.path.join(directory, f"{_temp_prefix(name)}{os.getpid()}.tmp")
+    try:
+        if copy:
+            shutil.copyfile(target, tmp)
+            shutil.copymode(target, tmp)
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+    with contextlib.suppress(OSError, AttributeError):
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def _jsonable(x):

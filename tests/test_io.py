@@ -1,6 +1,10 @@
 import json
 import os
+import random
+import signal
+import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -119,3 +123,114 @@ def test_compression_shrinks_the_file(tmp_path, monkeypatch):
     assert small < 0.7 * large
     a, b = rs.open_results(tmp_path / "small.nc"), rs.open_results(tmp_path / "large.nc")
     xr.testing.assert_identical(a.drop_attrs(), b.drop_attrs())
+
+
+def test_failed_append_leaves_the_file_as_it_was(tmp_path):
+    path = tmp_path / "results.nc"
+    results = _write(path, 2)
+    ts, positions, psi, obs = _chunk(2)
+    del obs["chi"]
+    with pytest.raises(KeyError):
+        results.append(2, ts, positions, psi, obs, 1.0)
+    assert _check_complete(path) == 1
+    assert _temp_files(tmp_path) == []
+
+
+def test_stale_temporary_file_is_removed(tmp_path):
+    path = tmp_path / "results.nc"
+    results = _write(path, 1)
+    stale = tmp_path / f"{_io._temp_prefix('results.nc')}{2**31 - 1}.tmp"
+    stale.write_bytes(b"left by a killed process")
+    _append(results, 1)
+    assert _temp_files(tmp_path) == []
+    assert _check_complete(path) == 1
+
+
+_WRITER = """
+import sys, types
+
+# rodsde's writer alone, without importing JAX.
+package = types.ModuleType("rodsde")
+package.__path__ = [{package!r}]
+sys.modules["rodsde"] = package
+from rodsde._io import ResultsFile
+
+package.ResultsFile = ResultsFile
+sys.path.insert(0, {tests!r})
+from test_io import _append, _write
+
+results = _write({path!r}, 0)
+print("ready", flush=True)
+for chunk in range(100_000):
+    _append(results, chunk)
+"""
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_append_survives_sigkill(tmp_path, seed):
+    path = tmp_path / "results.nc"
+    script = _WRITER.format(
+        package=os.path.dirname(rs.__file__), tests=os.path.dirname(__file__), path=str(path)
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout.readline() == "ready\n", proc.stderr.read()
+        time.sleep(random.Random(seed).uniform(0.05, 0.5))
+        assert proc.poll() is None, proc.stderr.read()
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    done = _check_complete(path)
+    # The writer may have been killed between writing a copy and renaming it.
+    assert len(_temp_files(tmp_path)) <= 1
+    results = rs.ResultsFile(path)
+    for chunk in range(done + 1, done + 3):
+        _append(results, chunk)
+    assert _check_complete(path) == done + 2
+    assert _temp_files(tmp_path) == []
+
+
+_SIMULATION = """
+import os, signal
+import rodsde as rs
+from rodsde import _io
+
+rod = rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
+config = rs.RunConfig(t_end=0.04, chunks=4, saves_per_chunk=2, dt=1e-3, seed=7)
+replace, calls = os.replace, []
+
+
+def killed_on_third_append(src, dst):
+    calls.append(1)
+    if len(calls) == 4:  # create, then the appends of chunks 0, 1, and now 2
+        os.kill(os.getpid(), signal.SIGKILL)
+    replace(src, dst)
+
+
+_io.os.replace = killed_on_third_append
+rs.simulate(rod, rs.arc(rod, 0.3), config, {path!r})
+"""
+
+
+@pytest.mark.slow
+def test_simulation_killed_mid_append_resumes_identically(tmp_path):
+    path = tmp_path / "part.nc"
+    proc = subprocess.run(
+        [sys.executable, "-c", _SIMULATION.format(path=str(path))], capture_output=True, text=True
+    )
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert rs.ResultsFile(path).progress()[0] == 1
+    rod = rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
+    config = rs.RunConfig(t_end=0.04, chunks=4, saves_per_chunk=2, dt=1e-3, seed=7)
+    y0 = rs.arc(rod, 0.3)
+    whole = rs.simulate(rod, y0, config, tmp_path / "whole.nc")
+    resumed = rs.simulate(rod, y0, config, path, resume=True)
+    np.testing.assert_array_equal(resumed["positions"].values, whole["positions"].values)
+    np.testing.assert_array_equal(resumed["chunk"].values, whole["chunk"].values)
+    assert _temp_files(tmp_path) == []
