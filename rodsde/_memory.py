@@ -64,9 +64,10 @@ def check_memory(n_bonds: int, available: int | None = None) -> int:
     """Refuse a rod whose dense matrices would not fit in memory.
 
     Estimates the peak bytes of the dense 3(N+1) x 3(N+1) float64 matrices for
-    `n_bonds` = N and compares them with `available` bytes (default: this machine's
-    available memory, from `/proc/meminfo`; no check where that is unknown). Returns
-    the estimate in bytes; raises `ValueError` if it exceeds what is available.
+    `n_bonds` = N and compares them with `available` bytes (default: `MemAvailable`
+    from `/proc/meminfo`, else the physical memory, lowered to a cgroup's limit; no
+    check where none is known). Returns the estimate in bytes; raises `ValueError` if it
+    exceeds what is available.
     """
     if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 1:
         raise ValueError(f"n_bonds must be an integer >= 1, got {n_bonds!r}.")

@@ -64,6 +64,14 @@ def test_check_memory():
         rs.check_memory(0)
 
 
+def test_check_memory_without_a_known_limit_checks_nothing(monkeypatch):
+    from rodsde import _memory
+
+    assert _memory._available() > 0
+    monkeypatch.setattr(_memory, "_available", lambda: None)
+    assert rs.check_memory(100_000) > 2**40
+
+
 @pytest.mark.parametrize("command", ["run", "critical"])
 def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
     out = ["--out", str(tmp_path / "out")] if command == "run" else []
