@@ -15,8 +15,9 @@ renames it over NAME (`os.replace`, atomic on POSIX and Windows). Whenever the p
 is killed, NAME is the file as it was after some completed chunk, and the path stays one
 plain netCDF file that any tool opens directly. The price is a copy of the file per
 chunk, O(file size): the copy moves compressed bytes without decoding them, about
-30 ms for a 20 MiB file, and an append to the file of the default run (N = 30, 20
-frames a chunk) takes about 50 ms in all, against seconds of integration per chunk. A
+30 ms for a 20 MiB file, and an append to a file of the default size (N = 30, 20
+frames a chunk, 500 frames in all) takes about 40 ms, against seconds of integration
+per chunk. A
 temporary file left by a killed process is removed by the next write on the same host.
 """
 

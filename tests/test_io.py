@@ -90,6 +90,17 @@ def test_round_trip_coordinates_and_attributes(tmp_path):
     assert _temp_files(tmp_path) == []
 
 
+def test_readable_by_the_netcdf_c_library(tmp_path):
+    netCDF4 = pytest.importorskip("netCDF4")
+    path = tmp_path / "results.nc"
+    _write(path, 2)
+    with netCDF4.Dataset(path) as f:
+        assert f.Conventions == "CF-1.8"
+        assert list(f["xyz"][:]) == ["x", "y", "z"]
+        assert f["positions"].filters()["zlib"]
+        np.testing.assert_array_equal(f["positions"][:], rs.open_results(path)["positions"])
+
+
 def test_provenance():
     record = rs.provenance()
     json.dumps(record)
