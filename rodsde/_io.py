@@ -17,8 +17,9 @@ plain netCDF file that any tool opens directly. The price is a copy of the file 
 chunk, O(file size): the copy moves compressed bytes without decoding them, about
 30 ms for a 20 MiB file, and an append to a file of the default size (N = 30, 20
 frames a chunk, 500 frames in all) takes about 40 ms, against seconds of integration
-per chunk. A
-temporary file left by a killed process is removed by the next write on the same host.
+per chunk. A temporary file left by a killed process is removed by the next write on
+the same host. (One file per chunk plus a manifest would avoid the copy, but the path
+would then be a directory that netCDF tools cannot open.)
 """
 
 import contextlib
