@@ -65,6 +65,7 @@ nav:
   - Units: units.md
   - Which solver for which run: solvers.md
   - Running from the command line: running.md
+  - Runs, observables and states: layers.md
   - Studies:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
@@ -83,6 +84,8 @@ nav:
       - Shapes: api/shapes.md
       - Solvers: api/solvers.md
       - Observables: api/observables.md
+      - Following runs: api/runs.md
+      - States and reductions: api/analysis.md
       - Results files and runs: api/io.md
       - Linear stability: api/stability.md
       - Equilibrium: api/equilibrium.md

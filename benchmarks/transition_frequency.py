@@ -3,7 +3,8 @@ Euler-Maruyama, and the wall time each needs.
 
 Cases: N = 10, C/A = 2, Rotne-Prager, clamped base, k_BT = 1, at L_p/L = 1e3 (stiff: the
 implicit scheme's regime) and/or 10 (flexible: its thermal kicks are large); the
-protocol of `studies/fig1f_transition_frequency.py --quick` (omega raised by
+protocol of `studies/fig1f_transition_frequency.py --quick`, run by `rodsde.run_ensemble`
+(omega raised by
 omega_c/100 every hold of 300 x 0.8/omega_c, from 1.12 resp. 0.88 omega_c; omega* at
 the fold of the smoothed extension), `--seeds` seeds per scheme in one vmapped batch.
 
@@ -27,7 +28,6 @@ Usage: python benchmarks/transition_frequency.py [--persistence-ratio 1000 10]
 
 import argparse
 import dataclasses
-import importlib.util
 import json
 import math
 import os
@@ -35,7 +35,6 @@ import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import rodsde as rs
@@ -53,95 +52,86 @@ class Case:
     start: float
 
 
-def _study():
-    path = ROOT / "studies" / "fig1f_transition_frequency.py"
-    spec = importlib.util.spec_from_file_location("fig1f_transition_frequency", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+DT_OMEGA, STEP, LEVELS = 0.8, 0.01, 40  # the unit step 0.8/omega_c; omega_c/100 per hold
+CHUNK, SAVE_EVERY, FOLD_WINDOW, AFTER = 100, 5, 20, 100  # in unit steps
 
 
-def _config(study, case, seeds: int, explicit: bool, refine: int, levels: int = 40):
-    return study.Config(
-        n_bonds=N_BONDS,
-        jobs=tuple(study.Job(case.ratio, s, HOLD, case.start) for s in range(seeds)),
-        chunk_steps=100,
-        save_every=5,
-        slots=seeds,
-        levels=levels,
-        after_steps=100,
-        compute_omega_c=False,
-        series_ratio=case.ratio,
-        explicit=explicit,
-        refine=refine,
-    )
+def _members(case: Case, seeds: int, refine: int) -> tuple[list, float]:
+    """One ramp per seed, integrated at dt = 0.8/omega_c / refine; and the unit step."""
+    params = rs.ReducedParameters.from_omega_ratio(N_BONDS, case.ratio, 1.0)
+    unit = DT_OMEGA / params.omega_c
+    omegas = params.omega_c * (case.start + STEP * np.arange(LEVELS))
+    rod = rs.Rod.from_reduced(params, thermal=True, drive=rs.StepDrive(omegas, HOLD * unit))
+    y0 = rs.twirling_state(rod)
+    steps = LEVELS * HOLD * refine
+    members = [
+        rs.Member(rod, y0, jax.random.PRNGKey(s), unit / refine, steps) for s in range(seeds)
+    ]
+    return members, params.omega_c
 
 
-def warm_up(study, config):
-    """One call of the study's integrator with the shapes and static arguments of the
-    run, so that the timed run does not include its compilation."""
-    solver, refine = study.scheme(config)
-    rods, ys, dts = [], [], []
-    for job in config.jobs:
-        rod, dt = study.make_rod(config.n_bonds, job, config.levels)
-        rods.append(rod)
-        ys.append(rs.twirling_state(rod))
-        dts.append(dt / refine)
-    keys = jnp.stack([jax.random.PRNGKey(job.seed) for job in config.jobs])
-    out = study.advance(
-        study._stack(rods),
-        jnp.stack(ys),
-        jnp.zeros(len(dts)),
-        jnp.asarray(dts),
-        keys,
-        config.chunk_steps * refine,
-        config.save_every * refine,
+def _run(members, explicit: bool, refine: int):
+    solver = rs.GeometricEulerMaruyama() if explicit else rs.LinearlyImplicitEulerMaruyama()
+    stop = rs.FoldStop(window=FOLD_WINDOW, after_steps=AFTER * refine)
+    return (
+        rs.run_ensemble(
+            members,
+            chunk_steps=CHUNK * refine,
+            save_every=SAVE_EVERY * refine,
+            solver=solver,
+            stop=stop,
+        ),
         solver,
+        stop,
     )
-    jax.block_until_ready(out)
 
 
-def run_scheme(study, case, seeds: int, explicit: bool, refine: int) -> dict:
+def run_scheme(case, seeds: int, explicit: bool, refine: int) -> dict:
     """omega* per seed and wall times for one scheme at dt = 0.8/omega_c / refine."""
-    quiet = lambda *_: None  # noqa: E731
-    config = _config(study, case, seeds, explicit, refine)
+    members, omega_c = _members(case, seeds, refine)
+    # One chunk first, with the run's shapes and static arguments, so that the timed run
+    # does not include the compilation.
     start = time.perf_counter()
-    warm_up(study, config)
+    warm = [rs.Member(m.rod, m.y0, m.key, m.dt, CHUNK * refine) for m in members]
+    _run(warm, explicit, refine)
     warm = time.perf_counter() - start
     start = time.perf_counter()
-    jobs = study.run_jobs(config, progress=quiet)
+    runs, solver, stop = _run(members, explicit, refine)
     wall = time.perf_counter() - start
-    stars = np.array([j["omega_star_ratio"] for j in jobs], dtype=float)
-    units = sum(len(j["series"]["t"]) - 1 for j in jobs) * config.save_every
-    solver, per_unit = study.scheme(config)
+    stars = []
+    for r in runs:
+        fold = stop.fold_frame(r.observables.extension)
+        stars.append(np.nan if fold is None else r.observables.omega[fold] / omega_c)
+    stars = np.array(stars, dtype=float)
+    steps = sum(r.steps for r in runs)
     return dict(
         solver=type(solver).__name__,
-        dt=jobs[0]["dt"] / per_unit,
-        steps_per_unit=per_unit,
+        dt=members[0].dt,
+        steps_per_unit=refine,
         omega_star_ratio=stars.tolist(),
         censored=int(np.sum(~np.isfinite(stars))),
         mean=float(np.nanmean(stars)),
         sem=float(np.nanstd(stars, ddof=1) / math.sqrt(np.sum(np.isfinite(stars)))),
-        trajectory_steps=int(units * per_unit),
+        trajectory_steps=int(steps),
         warmup_wall_s=warm,
         wall_s=wall,
-        trajectory_steps_per_s=units * per_unit / wall,
+        trajectory_steps_per_s=steps / wall,
     )
 
 
-def compare(study, case: Case, seeds: int, safety: float, implicit_refine, explicit_half):
+def compare(case: Case, seeds: int, safety: float, implicit_refine, explicit_half):
     """Implicit at dt, explicit at dt/m (<= safety x limit), and the step checks."""
     params = rs.ReducedParameters.from_omega_ratio(N_BONDS, case.ratio, 1.0)
     rod = rs.Rod.from_reduced(params, thermal=True)
     limit = rs.max_stable_step(rod, rs.twirling_state(rod))
-    unit = study.DT_OMEGA / params.omega_c
+    unit = DT_OMEGA / params.omega_c
     refine = math.ceil(unit / (safety * limit))
-    runs = dict(implicit=run_scheme(study, case, seeds, False, 1))
-    runs["explicit"] = run_scheme(study, case, seeds, True, refine)
+    runs = dict(implicit=run_scheme(case, seeds, False, 1))
+    runs["explicit"] = run_scheme(case, seeds, True, refine)
     for m in implicit_refine:
-        runs[f"implicit_dt/{m}"] = run_scheme(study, case, seeds, False, m)
+        runs[f"implicit_dt/{m}"] = run_scheme(case, seeds, False, m)
     if explicit_half:
-        runs["explicit_dt/2"] = run_scheme(study, case, seeds, True, 2 * refine)
+        runs["explicit_dt/2"] = run_scheme(case, seeds, True, 2 * refine)
     ref = runs["explicit"]
     for name, r in runs.items():
         r["mean_minus_explicit"] = r["mean"] - ref["mean"]
@@ -194,10 +184,8 @@ def main(argv=None):
         parser.error(f"--safety must be in (0, 1], got {args.safety}")
     if any(m < 1 for m in args.implicit_refine):
         parser.error("--implicit-refine values must be integers >= 1")
-    study = _study()
     cases = [
         compare(
-            study,
             Case(r, STARTS[r]),
             args.seeds,
             args.safety,

@@ -6,7 +6,24 @@ import jax
 # Stiff filaments need double precision: relaxation rates span six decades.
 jax.config.update("jax_enable_x64", True)
 
+from ._analysis import (
+    exponential_rate as exponential_rate,
+    first_crossing as first_crossing,
+    level_means as level_means,
+    linear_fit as linear_fit,
+    LinearFit as LinearFit,
+    parabola_fit as parabola_fit,
+    ParabolaFit as ParabolaFit,
+    running_mean as running_mean,
+)
 from ._brownian import StepBrownianPath as StepBrownianPath
+from ._drive import (
+    AbstractDrive as AbstractDrive,
+    change_drive as change_drive,
+    ConstantDrive as ConstantDrive,
+    step_ramp as step_ramp,
+    StepDrive as StepDrive,
+)
 from ._energy import (
     elastic_energy as elastic_energy,
     ElasticEnergy as ElasticEnergy,
@@ -14,9 +31,23 @@ from ._energy import (
     strains as strains,
     twist_density as twist_density,
 )
+from ._ensemble import (
+    FoldStop as FoldStop,
+    Member as Member,
+    MemberRun as MemberRun,
+    run_ensemble as run_ensemble,
+)
 from ._equilibrium import (
     clamped_chain_statistics as clamped_chain_statistics,
     stationary_covariance as stationary_covariance,
+)
+from ._follow import (
+    Chunk as Chunk,
+    collect as collect,
+    follow as follow,
+    frame_rate as frame_rate,
+    StopRule as StopRule,
+    Trajectory as Trajectory,
 )
 from ._frames import (
     AbstractFrame as AbstractFrame,
@@ -36,24 +67,6 @@ from ._mobility import (
     rotne_prager as rotne_prager,
     RotnePrager as RotnePrager,
 )
-from ._analysis import (
-    exponential_rate as exponential_rate,
-    first_crossing as first_crossing,
-    level_means as level_means,
-    linear_fit as linear_fit,
-    LinearFit as LinearFit,
-    parabola_fit as parabola_fit,
-    ParabolaFit as ParabolaFit,
-    running_mean as running_mean,
-)
-from ._follow import (
-    Chunk as Chunk,
-    collect as collect,
-    follow as follow,
-    frame_rate as frame_rate,
-    StopRule as StopRule,
-    Trajectory as Trajectory,
-)
 from ._observables import (
     base_velocity as base_velocity,
     crankshaft_frequency as crankshaft_frequency,
@@ -62,26 +75,8 @@ from ._observables import (
     Observables as Observables,
     observables as observables,
 )
-from ._states import (
-    classify as classify,
-    FOLD_EXTENSION as FOLD_EXTENSION,
-    is_folded as is_folded,
-    is_straight as is_straight,
-    OVERWHIRLING as OVERWHIRLING,
-    STRAIGHT_EXTENSION as STRAIGHT_EXTENSION,
-    STRAIGHT_RADIUS as STRAIGHT_RADIUS,
-    TRANSIENT as TRANSIENT,
-    TWIRLING as TWIRLING,
-)
 from ._plot import plot_run as plot_run
-from ._drive import (
-    AbstractDrive as AbstractDrive,
-    change_drive as change_drive,
-    ConstantDrive as ConstantDrive,
-    step_ramp as step_ramp,
-    StepDrive as StepDrive,
-)
-from ._provenance import provenance as provenance
+from ._provenance import provenance as provenance, save_json as save_json
 from ._rod import Rod as Rod
 from ._run import (
     ChunkReport as ChunkReport,
@@ -117,12 +112,24 @@ from ._stability import (
     stability_jacobian as stability_jacobian,
     twirling_fixed_point as twirling_fixed_point,
 )
+from ._states import (
+    classify as classify,
+    FOLD_EXTENSION as FOLD_EXTENSION,
+    is_folded as is_folded,
+    is_straight as is_straight,
+    OVERWHIRLING as OVERWHIRLING,
+    STRAIGHT_EXTENSION as STRAIGHT_EXTENSION,
+    STRAIGHT_RADIUS as STRAIGHT_RADIUS,
+    TRANSIENT as TRANSIENT,
+    TWIRLING as TWIRLING,
+)
 from ._statistics import (
     block_average as block_average,
     blocking_curve as blocking_curve,
     mser_truncation as mser_truncation,
     steady_state_average as steady_state_average,
 )
+from ._twirling import axial_mobility as axial_mobility, twirling_torque as twirling_torque
 from ._units import (
     critical_frequency_theory as critical_frequency_theory,
     PhysicalParameters as PhysicalParameters,

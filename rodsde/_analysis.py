@@ -49,8 +49,9 @@ def level_means(
         raise ValueError(f"fraction must be in (0, 1], got {fraction!r}.")
     ts, x = np.asarray(ts), np.asarray(x, dtype=float)
     out = np.full((levels,) + x.shape[1:], np.nan)
+    slack = 1e-9 * hold  # saved times are sums of steps: allow their rounding
     for k in range(levels):
-        window = (ts > (k + 1 - fraction) * hold) & (ts <= (k + 1) * hold)
+        window = (ts > (k + 1 - fraction) * hold + slack) & (ts <= (k + 1) * hold + slack)
         if window.any():
             out[k] = x[window].mean(axis=0)
     return out

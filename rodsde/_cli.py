@@ -222,6 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="J",
         help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)",
     )
+    run.add_argument(
+        "--lab-frame",
+        action="store_true",
+        help="zero temperature: solve every chunk in the lab frame (default: once the "
+        "rod is bent, R/L > 0.05, each chunk turns with its crankshaft frequency, "
+        "where the whirling rod is nearly at rest and the solver's steps are ~10x longer)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
     crit = sub.add_parser(
@@ -343,6 +350,7 @@ def _run(args) -> int:
         seed=args.seed,
         rtol=args.rtol,
         atol=args.rtol,
+        turn_when=None if args.lab_frame else rs.RunConfig.turn_when,
     )
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "results.nc")
@@ -362,7 +370,8 @@ def _run(args) -> int:
                 f"chunk {rep.chunk + 1}/{rep.chunks}  t = {rep.t:.4g} tau0 "
                 f"(t omega_c = {rep.t * omega_c:.4g})  R/L = {rep.end_radius / args.bonds:.3e}"
                 f"  chi = {rep.chi:.4g}  M = {rep.base_torque:.4g}  "
-                f"[{rep.steps} steps, {rep.wall:.1f} s]",
+                f"[{rep.steps} steps, {rep.wall:.1f} s"
+                + (f", frame turning at {rep.frame_rotation:.4g}]" if rep.frame_rotation else "]"),
                 flush=True,
             )
 
@@ -403,8 +412,7 @@ def _run(args) -> int:
         results=path,
         parameters=attrs,
     )
-    with open(os.path.join(args.out, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    rs.save_json(os.path.join(args.out, "summary.json"), summary, indent=2)
     rs.plot_run(ds, os.path.join(args.out, "figure.png"), omega_c=omega_c)
     if not args.quiet:
         print(f"state: {label}; wrote {path}, summary.json and figure.png in {wall:.0f} s")

@@ -124,8 +124,18 @@ class ResultsFile:
             f.attrs["dt_last"] = np.nan
         self._written = True
 
-    def append(self, chunk: int, ts, positions, psi, obs: dict, dt_last: float) -> None:
-        """Append one chunk of frames and record it as done, atomically."""
+    def append(
+        self,
+        chunk: int,
+        ts,
+        positions,
+        psi,
+        obs: dict,
+        dt_last: float,
+        stopped: str | None = None,
+    ) -> None:
+        """Append one chunk of frames and record it as done, atomically; `stopped` records
+        that the run ends with this chunk before its duration, and why."""
         with _replacing(self.path, copy=True) as tmp, h5netcdf.File(tmp, "a") as f:
             n0 = f.dimensions["time"].size
             n1 = n0 + len(ts)
@@ -139,6 +149,8 @@ class ResultsFile:
             f.variables["chunk"][n0:n1] = chunk
             f.attrs["chunks_done"] = chunk
             f.attrs["dt_last"] = float(dt_last)
+            if stopped is not None:
+                f.attrs["stopped"] = stopped
             if not self._written:
                 # Another process continues this file: record it too.
                 record = provenance()
@@ -151,11 +163,6 @@ class ResultsFile:
                     [*previous, dict(record, resumed_at_chunk=chunk)], default=_jsonable
                 )
         self._written = True
-
-    def mark_stopped(self, reason: str) -> None:
-        """Record that the run ended early, and why (a `StopRule` reason)."""
-        with h5netcdf.File(self.path, "a") as f:
-            f.attrs["stopped"] = reason
 
     def progress(self) -> tuple[int, float]:
         """(last completed chunk index, last step size); (-1, nan) if none."""

@@ -111,11 +111,14 @@ def _instantaneous(rod: Rod, ts, ys):
     def one(t, y):
         r, theta = rod.configuration(t, y)
         e = rod.energy(r, theta)
+        v, _ = rod.unpack(rod.drift(t, y))
+        ye, ze = r[-1, 1], r[-1, 2]
         return dict(
             end_radius=end_radius(rod, y),
-            chi_instantaneous=crankshaft_frequency(rod, t, y),
+            # crankshaft_frequency and base_velocity, from one drift evaluation
+            chi_instantaneous=(ye * v[-1, 2] - ze * v[-1, 1]) / (ye**2 + ze**2),
             base_torque=rod.base_torque(t, y),
-            base_velocity=base_velocity(rod, t, y),
+            base_velocity=v[0, 0],
             omega=rod.drive(t) * jnp.ones(()),
             energy_stretch=e.stretch,
             energy_bend=e.bend,

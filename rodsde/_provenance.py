@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 
-__all__ = ["provenance"]
+__all__ = ["provenance", "save_json"]
 
 _PACKAGES = ("rodsde", "jax", "jaxlib", "diffrax", "equinox", "lineax", "numpy")
 
@@ -56,8 +56,38 @@ def provenance() -> dict:
         versions=versions,
         git_commit=commit,
         git_dirty=dirty,
-        date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        date=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         host=socket.gethostname(),
         platform=platform.platform(),
         command=list(sys.argv),
     )
+
+
+def _plain(x):
+    """JSON form of NumPy scalars and arrays (and `str` of anything else)."""
+    import numpy as np
+
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def save_json(path: str | os.PathLike, data: dict, *, indent: int = 1) -> None:
+    """Write `data` as JSON to `path` with a `provenance` entry (see `provenance`) added,
+    atomically: a file of that name is either the old one or the complete new one."""
+    import json
+
+    out = dict(data, provenance=provenance())
+    path = os.fspath(path)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        with open(tmp, "w") as f:
+            json.dump(out, f, indent=indent, default=_plain)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._drive import AbstractDrive, ConstantDrive
 from ._energy import (
     bend_energy,
     bend_strains,
@@ -36,7 +37,6 @@ from ._frames import (
     TransportFrame,
 )
 from ._mobility import AbstractMobility, FreeDraining, rotne_prager_pair, RotnePrager
-from ._drive import AbstractDrive, ConstantDrive
 from ._units import ReducedParameters
 
 

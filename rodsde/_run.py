@@ -14,6 +14,7 @@ import xarray as xr
 
 from ._follow import follow, StopRule, TURN_WHEN
 from ._io import open_results, ResultsFile
+from ._memory import check_memory
 from ._rod import Rod
 from ._solve import max_stable_step
 from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
@@ -82,8 +83,9 @@ class RunConfig:
         if self.turn_when is not None and not (
             math.isfinite(self.turn_when) and self.turn_when >= 0
         ):
-            raise ValueError(f"turn_when must be finite and >= 0 (R/L) or None, got "
-                             f"{self.turn_when!r}.")
+            raise ValueError(
+                f"turn_when must be finite and >= 0 (R/L) or None, got {self.turn_when!r}."
+            )
         if self.seed < 0 or int(self.seed) != self.seed:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}.")
 
@@ -183,6 +185,7 @@ def simulate(
     if y0.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
     attrs = dict(attrs or {})
+    check_memory(rod.n_bonds)
     results = ResultsFile(path)
     chunk_time = config.t_end / config.chunks
     meta = dict(
@@ -262,6 +265,7 @@ def simulate(
                 chunk.ys[:, 3 * rod.n_beads :],
                 obs,
                 chunk.dt_last,
+                stopped=chunk.stop if chunk.stop not in (None, "duration", "failed") else None,
             )
         if chunk.failed:
             reached = float(chunk.ts[-1]) if len(chunk.ts) else chunk.index * chunk_time
@@ -270,8 +274,6 @@ def simulate(
                 f"(solver result: {chunk.result}); "
                 f"frames up to there are saved in {os.fspath(path)}."
             )
-        if chunk.stop not in (None, "duration"):
-            results.mark_stopped(chunk.stop)
         if progress is not None:
             progress(
                 ChunkReport(

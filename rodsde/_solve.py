@@ -211,9 +211,7 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
         dt0=dt0,
         y0=y0,
         args=(rod, frame_rotation),
-        saveat=dfx.SaveAt(
-            subs=[dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(steps=True, fn=azimuth)]
-        ),
+        saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(steps=True, fn=azimuth)]),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4),
         max_steps=max_steps,
         throw=False,

@@ -16,8 +16,8 @@ import optimistix as optx
 import scipy.optimize
 from jaxtyping import Array, Float
 
-from ._frames import LabFrame
 from ._drive import ConstantDrive
+from ._frames import LabFrame
 from ._rod import Rod
 from ._shapes import twirling_state
 

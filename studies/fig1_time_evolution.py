@@ -59,15 +59,14 @@ def run(quick: bool, out: str) -> dict:
         growth_rate_linear=gamma_linear,
         chi_linear=chi_linear,
         chi_final=float(np.mean(chi[tail])),
-        torque_twirling=float(n * params.omega / 3.0),
+        torque_twirling=float(rs.twirling_torque(rod)),
         torque_final=float(np.mean(torque[tail])),
         extension_final=float(ds["extension"].values[-1]),
         max_end_radius_over_length=float(radius.max()),
         state=rs.classify(float(ds["extension"].values[-1]), float(radius[-1])),
         wall_time_s=wall,
     )
-    with open(os.path.join(out, "fig1_time_evolution.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    rs.save_json(os.path.join(out, "fig1_time_evolution.json"), summary)
     rs.plot_run(ds, os.path.join(out, "fig1_time_evolution.png"), omega_c=params.omega_c)
     return summary
 

@@ -5,11 +5,11 @@ state; omega is raised in steps (`Config.up`, in units of omega_c of eq. 6) and 
 lowered (`Config.down`) from the overwhirled state, each level held for `hold_steps`
 steps of `LinearlyImplicitEulerMaruyama` at dt = DT_OMEGA / omega_c. Per level and seed, the
 steady state is the mean over the second half of the hold (the first half is discarded)
-of chi (azimuth rate of the free end, rad/tau0), M (base torque, k_BT), R/L and the
-extension (x_end - x_base)/L. A level is overwhirled when that mean extension is below
-`FOLD_EXTENSION` (the free end has swung back behind the base); `rodsde.classify`,
-whose R/L < 0.05 test is meant for T = 0, is recorded too but calls the large thermal
-whirls near onset overwhirled. The seeds run side by side (`equinox.filter_vmap`).
+of chi (rate of the free end's azimuth, accumulated step by step, rad/tau0), M (base
+torque, k_BT), R/L and the extension (x_end - x_base)/L. A level is overwhirled when
+that mean extension is below `rodsde.FOLD_EXTENSION` (the free end has swung back behind
+the base); the `rodsde.classify` label of the means is recorded too. The seeds run side
+by side (`rodsde.run_ensemble`).
 
     python studies/fig1e_thermal_hysteresis.py            # N = 30, L_p/L = 1e3, 2 seeds
     python studies/fig1e_thermal_hysteresis.py --quick    # N = 10 (tests)
@@ -24,9 +24,7 @@ import json
 import os
 import time
 
-import equinox as eqx
 import jax
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
 
@@ -38,8 +36,6 @@ import rodsde as rs
 
 
 DT_OMEGA = 0.8  # step dt = DT_OMEGA / omega_c (eq. 6)
-FOLD_EXTENSION = 0.0  # overwhirled: mean extension (x_end - x_base)/L below this
-TWIRLING, OVERWHIRLING = "twirling", "overwhirling"  # the labels of `rodsde.classify`
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,158 +84,93 @@ def preset(name: str) -> Config:
     raise ValueError(f"unknown preset {name!r}")
 
 
-def _frames(rod, ts, ys):
-    """Per saved frame: omega, extension, R (a), base torque M (k_BT), end y, z (a)."""
-
-    def one(t, y):
-        r, _ = rod.unpack(y)
-        return jnp.stack(
-            [
-                rod.drive(t),
-                (r[-1, 0] - r[0, 0]) / rod.n_bonds,
-                rs.end_radius(rod, y),
-                rod.base_torque(t, y),
-                r[-1, 1],
-                r[-1, 2],
-            ]
-        )
-
-    return jax.vmap(one)(ts, ys)
-
-
-@eqx.filter_jit
-def advance(rod, ys, t0, dt, keys, n_steps: int, save_every: int):
-    """`n_steps` steps of every seed from states `ys` (seeds, state) at `t0`: saved
-    times (frames,), last states (seeds, state), frame observables (seeds, frames, 6)."""
-    solver = rs.LinearlyImplicitEulerMaruyama()
-
-    def one(y, key):
-        sol = rs.solve_thermal(rod, y, t0, n_steps, dt, key, save_every=save_every, solver=solver)
-        return sol.ts, sol.ys[-1], _frames(rod, sol.ts, sol.ys)
-
-    ts, ylast, frames = eqx.filter_vmap(one)(ys, keys)
-    return ts[0], ylast, frames
-
-
 def sweep(config: Config, progress=print) -> dict:
-    """Integrate the loop; frames (seeds, times, 6) and times (times,), with non-finite
-    frames (a failed chunk) set to NaN and that seed stopped there."""
+    """Integrate the loop, every seed a member of one `rodsde.run_ensemble`; a seed
+    whose state stops being finite keeps its frames up to there."""
     params = rs.ReducedParameters.from_omega_ratio(config.n_bonds, config.persistence_ratio, 1.0)
     levels = np.array(config.up + config.down)
     dt = DT_OMEGA / params.omega_c
     drive = rs.StepDrive(params.omega_c * levels, config.hold_steps * dt)
     rod = rs.Rod.from_reduced(params, thermal=True, drive=drive)
+    y0 = rs.twirling_state(rod, omega=params.omega_c * levels[0])
     keys = jax.random.split(jax.random.PRNGKey(0), config.seeds)
-    ys = jnp.stack([rs.twirling_state(rod, omega=params.omega_c * levels[0])] * config.seeds)
-    if config.hold_steps % config.chunk_steps:
-        raise ValueError("hold_steps must be a multiple of chunk_steps.")
-    chunks = len(levels) * config.hold_steps // config.chunk_steps
-    alive = np.ones(config.seeds, bool)
-    times, frames = [], []
-    wall = time.perf_counter()
-    # float64 arrays, not Python floats: a weakly typed t0 would recompile after chunk 1
-    t0, dt_array = jnp.zeros((), float), jnp.full((), dt)
-    for chunk in range(chunks):
-        ts, ylast, fr = advance(rod, ys, t0, dt_array, keys, config.chunk_steps, config.save_every)
-        ts, fr = np.asarray(ts), np.array(fr)
-        fr[~alive] = np.nan
-        bad = ~np.all(np.isfinite(fr), axis=(1, 2))
-        alive &= ~bad
-        # A seed that failed keeps its finite frames; later chunks are NaN for it.
-        ys = jnp.where(jnp.asarray(alive)[:, None], ylast, ys)
-        times.append(ts)
-        frames.append(fr)
-        t0 = jnp.full((), ts[-1])
-        level = chunk * config.chunk_steps // config.hold_steps
-        ext = np.nanmean(fr[:, :, 1], axis=1)
-        progress(
-            f"[{time.perf_counter() - wall:7.1f} s] chunk {chunk + 1}/{chunks}, "
-            f"omega/omega_c = {levels[level]:.3g}, extension {np.round(ext, 3)}"
-        )
-        if not alive.any():
-            break
-    return dict(
-        params=params,
-        levels=levels,
-        dt=dt,
-        rod=rod,
-        times=np.concatenate(times),
-        frames=np.concatenate(frames, axis=1),
-        alive=alive,
+    members = [rs.Member(rod, y0, key, dt, len(levels) * config.hold_steps) for key in keys]
+    runs = rs.run_ensemble(
+        members,
+        chunk_steps=config.chunk_steps,
+        save_every=config.save_every,
+        progress=progress,
     )
+    return dict(params=params, levels=levels, dt=dt, rod=rod, runs=runs)
 
 
 def steady_states(config: Config, data: dict) -> list[dict]:
     """Per level: the branch, omega/omega_c and, per seed, the means over the second
     half of the hold of chi, M, R/L and extension, the state (folded or not) and the
     `rodsde.classify` label."""
-    t, frames = data["times"], data["frames"]
     hold = config.hold_steps * data["dt"]
-    n = config.n_bonds
+    n, levels = config.n_bonds, len(data["levels"])
+    means = {
+        key: [
+            rs.level_means(r.observables.time, getattr(r.observables, key), hold, levels)
+            for r in data["runs"]
+        ]
+        for key in ("chi", "base_torque", "end_radius", "extension")
+    }
     rows = []
     for k, ratio in enumerate(data["levels"]):
-        sel = (t > (k + 0.5) * hold) & (t <= (k + 1) * hold + 1e-9 * hold)
         seeds = []
         for s in range(config.seeds):
-            f = frames[s, sel]
-            if len(f) < 2 or not np.all(np.isfinite(f)):
+            ext, radius = means["extension"][s][k], means["end_radius"][s][k] / n
+            if not np.isfinite(ext):
                 seeds.append(None)
                 continue
-            positions = np.zeros((len(f), 1, 3))
-            positions[:, 0, 1], positions[:, 0, 2] = f[:, 4], f[:, 5]
-            chi = rs.azimuth_rate(t[sel], positions)
-            ext, radius = float(f[:, 1].mean()), float(f[:, 2].mean() / n)
             seeds.append(
                 dict(
-                    chi=float(chi.mean()),
-                    base_torque=float(f[:, 3].mean()),
-                    end_radius_over_length=radius,
-                    extension=ext,
-                    state=OVERWHIRLING if ext < FOLD_EXTENSION else TWIRLING,
+                    chi=float(means["chi"][s][k]),
+                    base_torque=float(means["base_torque"][s][k]),
+                    end_radius_over_length=float(radius),
+                    extension=float(ext),
+                    state=rs.OVERWHIRLING if rs.is_folded(ext) else rs.TWIRLING,
                     classify=rs.classify(ext, radius),
                 )
             )
+        omega = float(ratio * data["params"].omega_c)
         rows.append(
             dict(
                 branch="up" if k < len(config.up) else "down",
                 omega_ratio=float(ratio),
-                omega=float(ratio * data["params"].omega_c),
-                torque_twirling=float(
-                    n * ratio * data["params"].omega_c / data["params"].rotational_mobility
-                ),
+                omega=omega,
+                torque_twirling=float(rs.twirling_torque(data["rod"], omega)),
                 seeds=seeds,
             )
         )
     return rows
 
 
-def _smoothed(x: np.ndarray, window: int) -> np.ndarray:
-    """Trailing running mean over `window` frames (shorter at the start)."""
-    c = np.cumsum(np.concatenate([[0.0], x]))
-    k = np.arange(1, len(x) + 1)
-    lo = np.maximum(k - window, 0)
-    return (c[k] - c[lo]) / (k - lo)
-
-
 def loop(config: Config, data: dict, rows: list[dict], window: int = 20) -> dict:
     """The loop, per seed and over all seeds (frequencies omega/omega_c).
 
     - `fold_level`, `unfold_level` (per seed): the level during which the extension,
-      smoothed over `window` frames, first drops below `FOLD_EXTENSION` (the up-sweep's
-      transition), and the later level during which it first rises above it again (the
-      down-sweep's); `width` is their difference.
+      smoothed over `window` frames, first drops below `rodsde.FOLD_EXTENSION` (the
+      up-sweep's transition), and the later level during which it first rises above it
+      again (the down-sweep's); `width` is their difference.
     - `hysteresis_levels`: levels at which every seed's down-sweep is overwhirled while
       every seed's up-sweep was twirling (steady-state labels).
     """
-    t, levels = data["times"], data["levels"]
+    levels = data["levels"]
     hold = config.hold_steps * data["dt"]
     seeds = []
-    for ext in data["frames"][:, :, 1]:
-        smooth = _smoothed(np.nan_to_num(ext, nan=1.0), window)
-        folded = np.nonzero(smooth < FOLD_EXTENSION)[0]
-        fold = folded[0] if folded.size else None
-        unfolded = [] if fold is None else np.nonzero(smooth[fold:] > FOLD_EXTENSION)[0]
-        unfold = None if not len(unfolded) else fold + unfolded[0]
+    for run in data["runs"]:
+        t = run.observables.time
+        smooth = rs.running_mean(run.observables.extension, window)
+        fold = rs.first_crossing(smooth, rs.FOLD_EXTENSION)
+        later = (
+            None
+            if fold is None
+            else rs.first_crossing(smooth[fold:], rs.FOLD_EXTENSION, below=False)
+        )
+        unfold = None if later is None else fold + later
 
         def level(i):
             return None if i is None else float(levels[min(int(t[i] // hold), len(levels) - 1)])
@@ -269,7 +200,7 @@ def loop(config: Config, data: dict, rows: list[dict], window: int = 20) -> dict
     both = sorted(
         w
         for w in set(up) & set(down)
-        if all(s == TWIRLING for s in up[w]) and all(s == OVERWHIRLING for s in down[w])
+        if all(s == rs.TWIRLING for s in up[w]) and all(s == rs.OVERWHIRLING for s in down[w])
     )
     return dict(hysteresis_levels=both, seeds=seeds, window_frames=window)
 
@@ -323,21 +254,20 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         max_stable_step=limit,
         max_stable_step_how=how,
         dt_over_max_stable_step=data["dt"] / limit,
-        failed_seeds=[int(i) for i in np.nonzero(~data["alive"])[0]],
+        failed_seeds=[i for i, r in enumerate(data["runs"]) if r.failed],
         loop=loop(config, data, rows),
         branches=branch_means(rows),
         levels=rows,
         series=dict(
-            t=data["times"][::4].tolist(),
-            omega_ratio=(data["frames"][0, ::4, 0] / params.omega_c).tolist(),
-            extension=data["frames"][:, ::4, 1].tolist(),
+            t=data["runs"][0].observables.time[::4].tolist(),
+            omega_ratio=(data["runs"][0].observables.omega[::4] / params.omega_c).tolist(),
+            extension=[r.observables.extension[::4].tolist() for r in data["runs"]],
         ),
         wall_time_runs_s=wall_runs,
     )
     result["wall_time_s"] = time.perf_counter() - wall
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "fig1e_thermal_hysteresis.json"), "w") as f:
-        json.dump(result, f, indent=1)
+    rs.save_json(os.path.join(out, "fig1e_thermal_hysteresis.json"), result)
     plot(result, os.path.join(out, "fig1e_thermal_hysteresis.png"))
     return result
 

@@ -4,7 +4,7 @@ Thermal rods (k_BT = 1, clamped base, Rotne-Prager, C/A = 2) start in the twirli
 at omega_0 below the transition; omega is raised by omega_c/100 (eq. 6) every hold of
 `hold_steps` steps. omega* is the drive of the level during which the rod first folds
 over: the free end's extension (x_end - x_base)/L, averaged over `fold_window` saved
-frames, drops below `FOLD_EXTENSION`. Each (L_p/L, seed) run is a job; the jobs share one
+frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) run is a job; the jobs share one
 compiled, vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA / omega_c) in a
 fixed number of slots, and a slot whose rod has folded (and run `after_steps` more) takes
 the next job. Reduced units: lengths a, times tau0, frequencies 1/tau0, torques k_BT.
@@ -23,9 +23,7 @@ import math
 import os
 import time
 
-import equinox as eqx
 import jax
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
 
@@ -38,10 +36,6 @@ import rodsde as rs
 
 DT_OMEGA = 0.8  # step dt = DT_OMEGA / omega_c (eq. 6)
 STEP = 0.01  # omega raised by STEP * omega_c per hold, as in the paper
-# Folded: the smoothed extension (x_end - x_base)/L is below this, i.e. the free end has
-# swung back behind the base. Thermal twirling rods at L_p/L >= 3 average above 0.5,
-# overwhirled ones sit near -0.3, so the threshold is not crossed by fluctuations.
-FOLD_EXTENSION = 0.0
 # Bead-model omega_c (linear stability at T = 0) over eq. (6), from
 # studies/omega_c_convergence.py; used when `compute_omega_c` is off (quick mode).
 MODEL_OMEGA_C_RATIO = {10: 1.0925, 15: 1.0423, 20: 1.0220, 30: 1.0048}
@@ -176,83 +170,6 @@ def scheme(config: Config) -> tuple[rs.GeometricEulerMaruyama, int]:
     return solver, config.refine
 
 
-def _frames(rod, ts, ys):
-    """Per saved frame: drive omega, extension, R (a), base torque M (k_BT), end y, z."""
-
-    def one(t, y):
-        r, _ = rod.unpack(y)
-        return jnp.stack(
-            [
-                rod.drive(t),
-                (r[-1, 0] - r[0, 0]) / rod.n_bonds,
-                rs.end_radius(rod, y),
-                rod.base_torque(t, y),
-                r[-1, 1],
-                r[-1, 2],
-            ]
-        )
-
-    return jax.vmap(one)(ts, ys)
-
-
-@eqx.filter_jit
-def advance(rods, ys, t0s, dts, keys, n_steps: int, save_every: int, solver):
-    """`n_steps` steps of `solver` for every slot (vmapped over all array arguments,
-    shape `(slots,)`): saved times (slots, frames), last states (slots, state), frame
-    observables (slots, frames, 6), see `_frames`."""
-
-    def one(rod, y, t0, dt, key):
-        sol = rs.solve_thermal(rod, y, t0, n_steps, dt, key, save_every=save_every, solver=solver)
-        return sol.ts, sol.ys[-1], _frames(rod, sol.ts, sol.ys)
-
-    return eqx.filter_vmap(one)(rods, ys, t0s, dts, keys)
-
-
-def _stack(trees):
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
-
-
-def _set(batch, i, tree):
-    return jax.tree.map(lambda b, x: b.at[i].set(x), batch, tree)
-
-
-def smoothed(x: np.ndarray, window: int) -> np.ndarray:
-    """Trailing running mean over `window` frames (shorter at the start)."""
-    c = np.cumsum(np.concatenate([[0.0], x]))
-    k = np.arange(1, len(x) + 1)
-    lo = np.maximum(k - window, 0)
-    return (c[k] - c[lo]) / (k - lo)
-
-
-def fold_index(extension: np.ndarray, window: int) -> int | None:
-    """First saved frame at which the extension, smoothed over `window` frames, is below
-    `FOLD_EXTENSION`."""
-    below = np.nonzero(smoothed(extension, window) < FOLD_EXTENSION)[0]
-    return int(below[0]) if below.size else None
-
-
-class _Trace:
-    """The saved frames of one job."""
-
-    def __init__(self, job: Job, dt: float, omega_c: float):
-        self.job, self.dt, self.omega_c = job, dt, omega_c
-        self.parts = []
-        self.fold_step = None  # steps done when the fold was detected
-        self.failed = False
-
-    def add(self, ts, frames):
-        """Append a chunk's frames; a non-finite frame ends the job (kept up to there)."""
-        keep = np.isfinite(ts) & np.all(np.isfinite(frames), axis=1)
-        if not keep.all():
-            keep[np.argmin(keep) :] = False
-            self.failed = True
-        self.parts.append(np.column_stack([ts, frames])[keep])
-
-    @property
-    def data(self):
-        return np.concatenate(self.parts) if self.parts else np.zeros((0, 7))
-
-
 def refine_for(config: Config, ratio: float) -> int:
     """`config.refine`, raised for L_p/L = `ratio` as `config.max_kick` requires."""
     if config.max_kick <= 0:
@@ -278,99 +195,49 @@ def run_all(config: Config, progress=print) -> list[dict]:
 
 
 def run_jobs(config: Config, progress=print) -> list[dict]:
-    """Integrate every job of `config`; one summary dict per job (see `summarise`)."""
+    """Integrate every job of `config` as the members of one `rodsde.run_ensemble` in
+    `config.slots` slots, each until `after_steps` after its fold or the end of its
+    ramp; one summary dict per job (see `summarise`)."""
     n = config.n_bonds
-    queue = list(enumerate(config.jobs))
-    # Longest expected jobs first, so that the slots empty together.
-    queue.sort(key=lambda ij: -ij[1].hold_steps)
     for job in config.jobs:
         if job.hold_steps % config.chunk_steps:
             raise ValueError(f"hold_steps {job.hold_steps} not a multiple of chunk_steps.")
     solver, refine = scheme(config)
-    slots = min(config.slots, len(queue))
-    traces = [None] * slots
-    done = {}
-    rods, ys, t0s, dts, keys = [], [], [], [], []
-    for i in range(slots):
-        _, job = queue[i]
-        rod, dt = make_rod(n, job, config.levels)
-        rods.append(rod)
-        ys.append(rs.twirling_state(rod))
-        t0s.append(0.0)
-        dts.append(dt)
-        keys.append(jax.random.PRNGKey(job.seed))
-    rods, ys = _stack(rods), jnp.stack(ys)
-    units = np.asarray(dts, float)  # holds are counted in these; the solver takes dt/refine
-    t0s, dts = jnp.asarray(t0s, float), jnp.asarray(units / refine)
-    keys = jnp.stack(keys)
-    for i in range(slots):
-        index, job = queue.pop(0)
-        traces[i] = (index, _Trace(job, float(units[i]), _params(n, job.persistence_ratio).omega_c))
-    chunk, wall = 0, time.perf_counter()
-    while any(t is not None for t in traces):
-        ts, ylast, frames = advance(
-            rods,
-            ys,
-            t0s,
-            dts,
-            keys,
-            config.chunk_steps * refine,
-            config.save_every * refine,
-            solver,
-        )
-        ts, frames = np.asarray(ts), np.asarray(frames)
-        ys, t0s = ylast, jnp.asarray(ts[:, -1])
-        chunk += 1
-        for i, slot in enumerate(traces):
-            if slot is None:
-                continue
-            index, trace = slot
-            trace.add(ts[i], frames[i])
-            job = trace.job
-            steps = len(trace.parts) * config.chunk_steps
-            folded = fold_index(trace.data[:, 2], config.fold_window) is not None
-            if trace.fold_step is None and folded:
-                trace.fold_step = steps
-            finished = (
-                trace.failed
-                or steps >= config.levels * job.hold_steps
-                or (trace.fold_step is not None and steps >= trace.fold_step + config.after_steps)
-            )
-            if not finished:
-                continue
-            done[index] = summarise(trace, n, config.fold_window)
-            progress(
-                f"[{time.perf_counter() - wall:7.1f} s, chunk {chunk}] job {index}: "
-                f"L_p/L = {job.persistence_ratio:g}, seed {job.seed}, hold {job.hold_steps}: "
-                f"omega*/omega_c = {done[index]['omega_star_ratio']}"
-            )
-            traces[i] = None
-            if queue:
-                index, job = queue.pop(0)
-                rod, dt = make_rod(n, job, config.levels)
-                rods = _set(rods, i, rod)
-                ys = ys.at[i].set(rs.twirling_state(rod))
-                t0s = t0s.at[i].set(0.0)
-                dts = dts.at[i].set(dt / refine)
-                keys = keys.at[i].set(jax.random.PRNGKey(job.seed))
-                traces[i] = (index, _Trace(job, dt, _params(n, job.persistence_ratio).omega_c))
-    return [done[i] for i in range(len(config.jobs))]
+    members, units = [], []
+    for job in config.jobs:
+        rod, unit = make_rod(n, job, config.levels)
+        key = jax.random.PRNGKey(job.seed)
+        steps = config.levels * job.hold_steps * refine
+        members.append(rs.Member(rod, rs.twirling_state(rod), key, unit / refine, steps))
+        units.append(unit)
+    stop = rs.FoldStop(window=config.fold_window, after_steps=config.after_steps * refine)
+    runs = rs.run_ensemble(
+        members,
+        chunk_steps=config.chunk_steps * refine,
+        save_every=config.save_every * refine,
+        solver=solver,
+        slots=config.slots,
+        stop=stop,
+        progress=progress,
+    )
+    return [
+        summarise(run, job, unit, _params(n, job.persistence_ratio).omega_c, n, stop)
+        for run, job, unit in zip(runs, config.jobs, units)
+    ]
 
 
-def summarise(trace: _Trace, n: int, window: int) -> dict:
+def summarise(run: rs.MemberRun, job: Job, dt: float, omega_c: float, n: int, stop) -> dict:
     """omega*, the per-level steady means and the time series of one job.
 
-    Per level: means over the second half of the hold of extension, R/L, chi (end
-    azimuth rate, rad/tau0) and M (k_BT). omega*/omega_c is the level of the first fold
-    (None if the ramp ended unfolded); `unfolded_after` is the fraction of frames after
-    the fold whose smoothed extension is back above `FOLD_EXTENSION` (switching back).
+    Per level: means over the second half of the hold of extension, R/L, chi (rate of
+    the accumulated end azimuth, rad/tau0) and M (k_BT). omega*/omega_c is the level of
+    the first fold (None if the ramp ended unfolded); `unfolded_after` is the fraction
+    of frames after the fold whose smoothed extension is back above
+    `rodsde.FOLD_EXTENSION` (switching back).
     """
-    job, data = trace.job, trace.data
-    t, omega, ext, radius, torque, ey, ez = data.T
-    positions = np.zeros((len(t), 1, 3))
-    positions[:, 0, 1], positions[:, 0, 2] = ey, ez
-    chi = rs.azimuth_rate(t, positions) if len(t) > 1 else np.zeros_like(t)
-    hold = job.hold_steps * trace.dt
+    obs = run.observables
+    t, omega, ext = obs.time, obs.omega, obs.extension
+    hold = job.hold_steps * dt
     level = np.floor(t / hold + 1e-9).astype(int)
     levels = []
     for k in np.unique(level):
@@ -379,34 +246,34 @@ def summarise(trace: _Trace, n: int, window: int) -> dict:
             continue
         levels.append(
             dict(
-                omega_ratio=float(omega[sel][0] / trace.omega_c),
+                omega_ratio=float(omega[sel][0] / omega_c),
                 extension=float(ext[sel].mean()),
-                end_radius_over_length=float(radius[sel].mean() / n),
-                chi=float(chi[sel].mean()),
-                base_torque=float(torque[sel].mean()),
+                end_radius_over_length=float(obs.end_radius[sel].mean() / n),
+                chi=float(obs.chi[sel].mean()),
+                base_torque=float(obs.base_torque[sel].mean()),
             )
         )
-    fold = fold_index(ext, window)
-    smooth = smoothed(ext, window)
+    fold = stop.fold_frame(ext)
+    smooth = rs.running_mean(ext, stop.window)
     return dict(
         persistence_ratio=job.persistence_ratio,
         seed=job.seed,
         hold_steps=job.hold_steps,
         hold_time=hold,
         start_ratio=job.start,
-        dt=trace.dt,
-        omega_c=trace.omega_c,
-        failed=trace.failed,
-        omega_star_ratio=None if fold is None else float(omega[fold] / trace.omega_c),
+        dt=dt,
+        omega_c=omega_c,
+        failed=run.failed,
+        omega_star_ratio=None if fold is None else float(omega[fold] / omega_c),
         # folded during the first level: omega* is at or below the start of the ramp
         folded_at_start=fold is not None and bool(t[fold] < hold),
         fold_time=None if fold is None else float(t[fold]),
-        unfolded_after=None if fold is None else float(np.mean(smooth[fold:] > FOLD_EXTENSION)),
+        unfolded_after=None if fold is None else float(np.mean(smooth[fold:] > rs.FOLD_EXTENSION)),
         levels=levels,
         series=dict(
             t=t.tolist(),
-            omega_ratio=(omega / trace.omega_c).tolist(),
-            chi=chi.tolist(),
+            omega_ratio=(omega / omega_c).tolist(),
+            chi=obs.chi.tolist(),
             extension=ext.tolist(),
         ),
     )
@@ -496,7 +363,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         n_bonds=config.n_bonds,
         dt_omega_c=DT_OMEGA,
         step_ratio=STEP,
-        fold_extension=FOLD_EXTENSION,
+        fold_extension=rs.FOLD_EXTENSION,
         solver=type(scheme(config)[0]).__name__,
         config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
         model_omega_c_ratio=model_omega_c_ratio(config),
@@ -508,8 +375,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
     result["wall_time_s"] = time.perf_counter() - wall
     result = compact(result)
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "fig1f_transition_frequency.json"), "w") as f:
-        json.dump(result, f, indent=1)
+    rs.save_json(os.path.join(out, "fig1f_transition_frequency.json"), result)
     plot(result, os.path.join(out, "fig1f_transition_frequency.png"))
     return result
 
@@ -590,7 +456,7 @@ def plot(result: dict, path: str):
         t = np.asarray(s["t"])
         # smoothed over an eighth of a hold
         window = max(1, int(round(len(t) * j["hold_time"] / (8 * max(t[-1], 1e-300)))))
-        chi = smoothed(np.asarray(s["chi"]), window)
+        chi = rs.running_mean(np.asarray(s["chi"]), window)
         label = f"seed {j['seed']}, hold {j['hold_steps']}"
         ax_chi.plot(t, chi, lw=0.8, label=label)
         ax_om.plot(t, s["omega_ratio"], lw=1.0, label=label)

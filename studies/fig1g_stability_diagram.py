@@ -10,8 +10,10 @@ omega. Each run is followed until its final state is certain:
   stays folded for two consecutive chunks.
 
 Runs that decide neither way within `t_max` are labelled by `rodsde.classify` on their
-last state and flagged. Once bent (R/L > 0.05) a run is integrated in the frame that
-turns with its crankshaft frequency, where the whirling rod is nearly at rest.
+last state (twirling, overwhirling, or transient: still on its way) and flagged. Runs
+follow the rotation (`rodsde.follow`): once bent (R/L > 0.05) a chunk is integrated in
+the frame that turns with its crankshaft frequency, where the whirling rod is nearly at
+rest.
 
 At T = 0 the diagram does not depend on the stiffness: all rates scale with A, so
 times are counted in units of 1 / chi_c (the whirl frequency at onset).
@@ -25,7 +27,6 @@ Writes fig1g_stability_diagram.png and .json to --out.
 
 import argparse
 import concurrent.futures as cf
-import json
 import multiprocessing
 import os
 import time
@@ -46,45 +47,33 @@ def follow(n_bonds, persistence, omega, alpha, chi_c, t_max, chunk=5.0):
     Times `t_max` and `chunk` are in units of 1 / chi_c. Returns a dict with the label,
     whether it was decided, the time reached (tau0), the trajectory of R/L and the
     extension at the chunk ends, and the solver steps taken."""
-    import jax.numpy as jnp
-
     import rodsde as rs
 
     rod = rs.Rod.from_reduced(rs.ReducedParameters(n_bonds, persistence, omega=omega))
-    y = rs.twirling_state(rod, rs.arc(rod, alpha))
-    dt_chunk = chunk / chi_c
-    t, frame, folded, steps = 0.0, 0.0, 0, 0
-    history = []
-    label, decided = None, False
-    while t < t_max / chi_c - 1e-12:
-        ts = jnp.array([t, t + dt_chunk])
-        sol = rs.solve_deterministic(rod, y, ts, rtol=1e-5, atol=1e-5, frame_rotation=frame)
-        steps += int(sol.num_steps)
-        if not bool(np.all(np.isfinite(np.asarray(sol.ys)))):
-            raise RuntimeError(
-                f"omega = {omega:.6g}, alpha = {alpha:.3g}: solver failed at t = {t:.4g}"
-            )
-        y, t = sol.ys[-1], t + dt_chunk
-        obs = rs.observables(rod, sol.ts[-1:], sol.ys[-1:])
-        radius = float(obs["end_radius"][0]) / n_bonds
-        extension = float(obs["extension"][0])
-        history.append((t, radius, extension))
-        frame = float(obs["chi_instantaneous"][0]) if radius > 0.05 else 0.0
-        folded = folded + 1 if extension < 0 else 0
-        if folded >= 2:
-            label, decided = "overwhirling", True
-            break
-        if radius < 0.01 and extension > 0.99:
-            label, decided = "twirling", True
-            break
-    if label is None:
+    y0 = rs.twirling_state(rod, rs.arc(rod, alpha))
+    stop = rs.StopRule(straightened=0.01, folded_chunks=2)
+    history, steps = [], 0
+    for c in rs.follow(
+        rod, y0, duration=t_max / chi_c, chunk_time=chunk / chi_c, stop=stop, rtol=1e-5, atol=1e-5
+    ):
+        if c.failed:
+            raise RuntimeError(f"omega = {omega:.6g}, alpha = {alpha:.3g}: chunk {c.index} failed")
+        steps += c.num_steps
+        obs = c.observables
+        history.append(
+            (float(c.ts[-1]), float(obs.end_radius[-1]) / n_bonds, float(obs.extension[-1]))
+        )
+    decided = c.stop in ("straightened", "folded")
+    if decided:
+        label = rs.TWIRLING if c.stop == "straightened" else rs.OVERWHIRLING
+    else:
         label = rs.classify(history[-1][2], history[-1][1])
     return dict(
         omega=omega,
         alpha=alpha,
         label=label,
         decided=decided,
-        t=t,
+        t=history[-1][0],
         steps=steps,
         history=history,
     )
@@ -194,8 +183,7 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         wall_seconds=wall,
     )
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "fig1g_stability_diagram.json"), "w") as f:
-        json.dump(summary, f, indent=1)
+    rs.save_json(os.path.join(out, "fig1g_stability_diagram.json"), summary)
     _plot(summary, os.path.join(out, "fig1g_stability_diagram.png"))
     return summary
 
@@ -209,17 +197,14 @@ def _plot(summary, path):
     ratios = np.array(summary["omega_ratios"])
     alphas = np.array(summary["alphas"])
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    style = {
+        "twirling": dict(marker="s", mfc="white", mec="C0"),
+        "overwhirling": dict(marker="o", mfc="C3", mec="C3"),
+        "transient": dict(marker="x", mfc="0.4", mec="0.4"),
+    }
     for i, r in enumerate(ratios):
         for j, a in enumerate(alphas):
-            over = summary["labels"][i][j] == "overwhirling"
-            ax.plot(
-                r,
-                a,
-                "o" if over else "s",
-                mfc="C3" if over else "white",
-                mec="C3" if over else "C0",
-                ms=5,
-            )
+            ax.plot(r, a, ls="", ms=5, **style[summary["labels"][i][j]])
     sep = summary["separatrix"]
     xs = [s["omega_ratio"] for s in sep if np.isfinite(s["alpha_high"])]
     ys = [0.5 * (s["alpha_low"] + s["alpha_high"]) for s in sep if np.isfinite(s["alpha_high"])]
@@ -230,8 +215,8 @@ def _plot(summary, path):
         ls="--",
         label=r"linear stability $\omega_c$",
     )
-    ax.plot([], [], "s", mfc="white", mec="C0", label="twirling")
-    ax.plot([], [], "o", mfc="C3", mec="C3", label="overwhirling")
+    for name, st in style.items():
+        ax.plot([], [], ls="", label=name if name != "transient" else "undecided", **st)
     ax.set_xlabel(r"$\omega/\omega_c$ (eq. 6)")
     ax.set_ylabel(r"initial bending angle $\alpha$ (rad)")
     ax.set_title(f"N = {summary['n_bonds']}, T = 0")

@@ -28,11 +28,9 @@ Writes fig2_propulsion.json and fig2_propulsion.png to --out.
 
 import argparse
 import dataclasses
-import json
 import os
 import time
 
-import diffrax as dfx
 import equinox as eqx
 import jax.numpy as jnp
 import matplotlib
@@ -43,7 +41,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 import rodsde as rs
-from rodsde._statistics import block_average, mser_truncation
 
 
 SAVES = 50  # frames saved per chunk
@@ -109,42 +106,14 @@ def make_plan(quick: bool) -> Plan:
     )
 
 
-def _f(x):
-    """A strongly typed float64 scalar, so that every call reuses one compilation."""
-    return jnp.asarray(np.float64(x))
-
-
-def helicity(rod, y) -> float:
-    """sum_i (t_i x t_(i+1)) . t_(i+2) over the bonds: the handedness of the shape,
-    a pseudoscalar (it flips sign in a mirror)."""
-    r, _ = rod.unpack(y)
-    t = np.asarray(rs.tangents(r))
-    return float(np.sum(np.einsum("ij,ij->i", np.cross(t[:-2], t[1:-1]), t[2:])))
-
-
-def straight_rod_mobility(rod) -> float:
-    """Axial translational mobility of the straight rod, V / F ((a/tau0)/(k_BT/a)):
-    the Rotne-Prager forces that move every bead at unit speed along x, summed."""
-    r, _ = rod.unpack(rs.straight(rod))
-    mu = np.asarray(rod.mobility(r))
-    v = np.zeros((rod.n_beads, 3))
-    v[:, 0] = 1.0
-    return 1.0 / float(np.linalg.solve(mu, v.ravel()).reshape(-1, 3)[:, 0].sum())
-
-
 class Run:
-    """A zero-temperature trajectory, integrated chunk by chunk.
-
-    Before each chunk the rod is shifted back along x so that its base is at x = 0 (the
-    dynamics is invariant under translations along x); `offset` keeps the base's lab
-    position. Each chunk is solved in a frame turning about x at `chi`, the crankshaft
-    frequency measured at the end of the previous chunk.
-    """
+    """A zero-temperature trajectory, integrated chunk by chunk with `rodsde.follow`
+    (each chunk in the frame turning with the rod, the sliding base shifted back to
+    x = 0 before it; the saved states are in the lab)."""
 
     def __init__(self, rod, y, chunk):
         self.rod, self.y, self.chunk = rod, jnp.asarray(y), chunk
-        self.t, self.offset, self.chi, self.dt0 = 0.0, 0.0, 0.0, _f(1e-4 * chunk)
-        self.steps = 0
+        self.t, self.azimuth, self.dt0, self.steps = 0.0, None, None, 0
 
     def copy(self) -> "Run":
         other = Run.__new__(Run)
@@ -153,45 +122,41 @@ class Run:
 
     def set(self, *, omega=None, force=None):
         """Change the drive omega (rad/tau0) or the force F_ext (k_BT/a, applied along
-        -x). The co-rotating twists are shifted so that the absolute angles are
-        continuous."""
-        rod = self.rod
+        -x), keeping the absolute twist angles continuous."""
         if omega is not None:
-            old = float(rod.drive(0.0))
-            rod = eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(_f(omega)))
-            r, psi = rod.unpack(self.y)
-            self.y = rod.pack(r, psi + (old - omega) * self.t)
+            self.rod, self.y = rs.change_drive(self.rod, self.y, self.t, omega)
         if force is not None:
-            rod = eqx.tree_at(lambda m: m.external_force, rod, _f(-force))
-        self.rod = rod
+            self.rod = eqx.tree_at(lambda m: m.external_force, self.rod, jnp.asarray(-force))
         return self
 
     def advance(self, chunks: int) -> dict[str, np.ndarray]:
         """Integrate `chunks` chunks; the saved series (without the start frame), keys
         `t` (tau0), `x1` (lab x of the base bead, a) and `SERIES`."""
-        rod, out = self.rod, []
-        for _ in range(chunks):
-            r, psi = rod.unpack(self.y)
-            self.offset += float(r[0, 0])
-            y = rod.pack(r.at[:, 0].add(-r[0, 0]), psi)
-            ts = jnp.asarray(self.t + np.linspace(0.0, self.chunk, SAVES + 1))
-            sol = rs.solve_deterministic(rod, y, ts, dt0=self.dt0, frame_rotation=_f(self.chi))
-            if sol.result != dfx.RESULTS.successful:
+        parts = rs.follow(
+            self.rod,
+            self.y,
+            duration=chunks * self.chunk,
+            chunk_time=self.chunk,
+            saves_per_chunk=SAVES,
+            t0=self.t,
+            first_chunk=1,
+            end_azimuth=self.azimuth,
+            dt0=self.dt0,
+        )
+        out = []
+        for c in parts:
+            if c.failed:
                 raise RuntimeError(
                     f"the solver stopped in the chunk from t = {self.t:.4g} tau0 "
-                    f"(omega = {float(rod.drive(0.0)):.5g}, F_ext = "
-                    f"{-float(rod.external_force):.5g}): {sol.result}."
+                    f"(omega = {float(self.rod.drive(0.0)):.5g}, F_ext = "
+                    f"{-float(self.rod.external_force):.5g}): {c.result}."
                 )
-            obs = rs.observables(rod, sol.ts, sol.ys)
-            keep = {k: np.asarray(obs[k][1:]) for k in SERIES}
-            keep["t"] = np.asarray(sol.ts[1:])
-            keep["x1"] = self.offset + np.asarray(sol.ys[1:, 0])
+            keep = {k: getattr(c.observables, k) for k in SERIES}
+            keep["t"], keep["x1"] = c.ts, c.ys[:, 0]
             out.append(keep)
-            chi = keep["chi_instantaneous"][-SAVES // 5 :]
-            self.chi = float(np.median(chi)) if np.all(np.isfinite(chi)) else 0.0
-            self.y, self.dt0 = sol.ys[-1], sol.dt_last
-            self.t = float(ts[-1])
-            self.steps += int(sol.num_steps)
+            self.y, self.t = jnp.asarray(c.ys[-1]), float(c.ts[-1])
+            self.azimuth, self.dt0 = float(c.observables.end_azimuth[-1]), c.dt_last
+            self.steps += c.num_steps
         return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
 
 
@@ -208,7 +173,7 @@ def steady(run: Run, chunks: int, max_chunks: int) -> dict:
     s, done = run.advance(chunks), chunks
 
     def window(s):
-        start = max(mser_truncation(s[k]) for k in SERIES[:3])
+        start = max(rs.mser_truncation(s[k]) for k in SERIES[:3])
         kept = s["base_velocity"][start:]
         half = len(kept) // 2
         drift = abs(kept[:half].mean() - kept[half:].mean())
@@ -221,7 +186,7 @@ def steady(run: Run, chunks: int, max_chunks: int) -> dict:
         done += max(1, chunks // 2)
         start, settled = window(s)
     n = run.rod.n_bonds
-    stats = {k: block_average(s[k][start:]) for k in SERIES}
+    stats = {k: rs.block_average(s[k][start:]) for k in SERIES}
     v = stats["base_velocity"]
     omega = float(run.rod.drive(0.0))
     return dict(
@@ -241,7 +206,7 @@ def steady(run: Run, chunks: int, max_chunks: int) -> dict:
         chi_stderr=stats["chi_instantaneous"].stderr,
         end_radius_over_length=stats["end_radius"].mean / n,
         extension=stats["extension"].mean,
-        helicity=helicity(run.rod, run.y),
+        helicity=float(rs.helicity(run.rod.unpack(run.y)[0])),
         # the free end behind the base at the end: the folded, overwhirling shape
         folded=bool(np.all(s["extension"][-SAVES:] < 0)),
         settled=settled,
@@ -274,13 +239,13 @@ def fold(rod, y0, plan: Plan) -> tuple[Run, dict]:
 def kick_run(rod, omega, plan: Plan) -> tuple[Run, dict]:
     """The inset: twirling at `omega` on an arc of `plan.kick` rad in the x-y plane
     (a mirror plane of the initial shape), through the fold."""
-    rod = eqx.tree_at(lambda m: m.drive, rod, rs.ConstantDrive(_f(omega)))
+    rod, _ = rs.change_drive(rod, rs.straight(rod), 0.0, omega)
     y0 = rs.twirling_state(rod, rs.arc(rod, plan.kick), omega=omega)
     run, s = fold(rod, y0, plan)
     n = rod.n_bonds
     # twirling: the frames before R/L first reaches 0.05 (the kick has not yet grown)
     twirling = np.arange(len(s["t"])) < np.argmax(s["end_radius"] / n >= 0.05)
-    v_twirl = block_average(s["base_velocity"][twirling])
+    v_twirl = rs.block_average(s["base_velocity"][twirling])
     t_fold = float(s["t"][np.argmax(s["extension"] < 0)])
     return run, dict(
         omega=omega,
@@ -297,39 +262,18 @@ def kick_run(rod, omega, plan: Plan) -> tuple[Run, dict]:
     )
 
 
-def linear_fit(x, y) -> dict:
-    """y = intercept + slope x by least squares, with standard errors from the
-    residuals."""
-    (slope, intercept), cov = np.polyfit(x, y, 1, cov="unscaled")
-    resid = y - (intercept + slope * x)
-    s2 = np.sum(resid**2) / max(len(x) - 2, 1)
+def efficiency_fit(force, eta, omega) -> dict:
+    """eta omega^2 = a F^2 + b F (`rodsde.parabola_fit`), its maximum at F* = -b / (2a)
+    and eta_max."""
+    fit = rs.parabola_fit(force, eta * omega**2)
     return dict(
-        slope=float(slope),
-        intercept=float(intercept),
-        slope_stderr=float(np.sqrt(s2 * cov[0, 0])),
-        intercept_stderr=float(np.sqrt(s2 * cov[1, 1])),
-        rms_residual=float(np.sqrt(np.mean(resid**2))),
-    )
-
-
-def parabola_fit(force, eta, omega) -> dict:
-    """eta omega^2 = a F^2 + b F by least squares (through the origin), with standard
-    errors from the residuals; its maximum at F* = -b / (2a)."""
-    design = np.stack([force**2, force], axis=-1)
-    target = eta * omega**2
-    (a, b), *_ = np.linalg.lstsq(design, target, rcond=None)
-    resid = target - design @ np.array([a, b])
-    s2 = np.sum(resid**2) / max(len(force) - 2, 1)
-    cov = s2 * np.linalg.inv(design.T @ design)
-    f_star = -b / (2 * a)
-    return dict(
-        a=float(a),
-        b=float(b),
-        a_stderr=float(np.sqrt(cov[0, 0])),
-        b_stderr=float(np.sqrt(cov[1, 1])),
-        rms_residual=float(np.sqrt(np.mean(resid**2)) / omega**2),
-        force_at_max=float(f_star),
-        eta_max=float(-(b**2) / (4 * a) / omega**2),
+        a=fit.a,
+        b=fit.b,
+        a_stderr=fit.a_stderr,
+        b_stderr=fit.b_stderr,
+        rms_residual=fit.rms_residual / omega**2,
+        force_at_max=fit.x_extremum,
+        eta_max=float(-(fit.b**2) / (4 * fit.a) / omega**2),
     )
 
 
@@ -454,7 +398,7 @@ def run(quick: bool, out: str) -> dict:
 
     # (c), (d): the force sweep at eps = 0.1.
     tick = time.perf_counter()
-    mu_straight = straight_rod_mobility(rod)
+    mu_straight = rs.axial_mobility(rod)
     stall_guess = at_eps["velocity"] / mu_straight
     sweep = [dict(at_eps, fraction=0.0)]
     for fractions in (plan.forces_up, plan.forces_down):
@@ -476,10 +420,10 @@ def run(quick: bool, out: str) -> dict:
     velocity = np.array([p["velocity"] for p in used])
     torque = np.array([p["torque"] for p in used])
     eta = np.array([p["efficiency"] for p in used])
-    vfit = linear_fit(force, velocity)
+    vfit = dataclasses.asdict(rs.linear_fit(force, velocity))
     vfit["stall_force"] = -vfit["intercept"] / vfit["slope"]
-    mfit = linear_fit(force, torque)
-    efit = parabola_fit(force, eta, omega)
+    mfit = dataclasses.asdict(rs.linear_fit(force, torque))
+    efit = efficiency_fit(force, eta, omega)
     m0, v0 = at_eps["torque"], at_eps["velocity"]
     mobilities = dict(
         mu_rr=omega / m0,  # omega / M at F_ext = 0 (1/(tau0 k_BT))
@@ -524,8 +468,7 @@ def run(quick: bool, out: str) -> dict:
         wall_time_s=wall,
     )
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "fig2_propulsion.json"), "w") as f:
-        json.dump(result, f, indent=1, default=_plain)
+    rs.save_json(os.path.join(out, "fig2_propulsion.json"), result)
     plot(result, os.path.join(out, "fig2_propulsion.png"))
     return result
 

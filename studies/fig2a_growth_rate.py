@@ -14,7 +14,6 @@ Writes fig2a_growth_rate.png and .json to --out.
 """
 
 import argparse
-import json
 import os
 import time
 
@@ -88,8 +87,7 @@ def run(quick: bool, out: str) -> dict:
     wall = time.perf_counter() - wall
     os.makedirs(out, exist_ok=True)
     result = dict(rods=results, wall_time_s=wall)
-    with open(os.path.join(out, "fig2a_growth_rate.json"), "w") as f:
-        json.dump(result, f, indent=2)
+    rs.save_json(os.path.join(out, "fig2a_growth_rate.json"), result)
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
     markers = iter("osD^v")
     for r in results:

@@ -25,7 +25,6 @@ Writes hysteresis_zero_temperature.png and .json to --out.
 """
 
 import argparse
-import json
 import os
 import time
 
@@ -36,40 +35,21 @@ import rodsde as rs
 
 def hold_level(n, persistence, omega, y, duration, chunk):
     """Integrate at constant omega for `duration` tau0 in chunks of `chunk` tau0,
-    turning with the rod once it is bent. Returns the final state and the observables
-    at the end."""
-    import jax.numpy as jnp
-
+    following the rotation (`rodsde.follow`). Returns the final state and the
+    observables at the end."""
     rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=omega))
-    t, frame = 0.0, 0.0
-    while t < duration - 1e-12:
-        step = min(chunk, duration - t)
-        sol = rs.solve_deterministic(
-            rod, y, jnp.array([t, t + step]), rtol=1e-6, atol=1e-6, frame_rotation=frame
-        )
-        if not bool(np.all(np.isfinite(np.asarray(sol.ys)))):
-            raise RuntimeError(f"omega = {omega:.6g}: solver failed at t = {t:.4g} tau0")
-        y, t = sol.ys[-1], t + step
-        obs = rs.observables(rod, sol.ts[-1:], sol.ys[-1:])
-        radius = float(obs["end_radius"][0]) / n
-        frame = float(obs["chi_instantaneous"][0]) if radius > 0.05 else 0.0
-    extension = float(obs["extension"][0])
-    # Folded back (the end behind the middle of the rod) is overwhirled; straight is
-    # twirling; anything between is still on its way at the end of the hold.
-    if extension < 0.5:
-        state = "overwhirling"
-    elif rs.classify(extension, radius) == "twirling":
-        state = "twirling"
-    else:
-        state = "transient"
-    return y, dict(
+    run = rs.collect(rs.follow(rod, y, duration=duration, chunk_time=chunk))
+    last = run.observables[-1]
+    radius = float(last.end_radius[0]) / n
+    extension = float(last.extension[0])
+    return run.state, dict(
         omega=omega,
         # A straight rod spinning about its axis has no crankshaft motion.
-        chi=float(obs["chi_instantaneous"][0]) if radius > 1e-3 else 0.0,
-        torque=float(obs["base_torque"][0]),
+        chi=float(last.chi_instantaneous[0]) if radius > 1e-3 else 0.0,
+        torque=float(last.base_torque[0]),
         end_radius_over_length=radius,
         extension=extension,
-        state=state,
+        state=rs.classify(extension, radius),
     )
 
 
@@ -99,10 +79,10 @@ def growth_without_saturation(n, persistence, omega, t_end, samples=400):
     y0 = rs.twirling_state(rod, rs.arc(rod, 0.02))
     ts = jnp.linspace(0.0, t_end, samples + 1)
     sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-7, atol=1e-7)
-    obs = rs.observables(rod, sol.ts, sol.ys)
-    radius = np.asarray(obs["end_radius"]) / n
+    obs = rs.observables(rod, sol.ts, sol.ys, sol.end_azimuth)
+    radius = obs.end_radius / n
     t = np.asarray(sol.ts)
-    return t, radius, np.asarray(obs["extension"]), np.gradient(np.log(radius), t)
+    return t, radius, obs.extension, np.gradient(np.log(radius), t)
 
 
 def run(quick: bool, out: str) -> dict:
@@ -173,8 +153,7 @@ def run(quick: bool, out: str) -> dict:
         wall_seconds=wall,
     )
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "hysteresis_zero_temperature.json"), "w") as f:
-        json.dump(summary, f, indent=1)
+    rs.save_json(os.path.join(out, "hysteresis_zero_temperature.json"), summary)
     _plot(summary, os.path.join(out, "hysteresis_zero_temperature.png"))
     return summary
 

@@ -12,7 +12,6 @@ Writes omega_c_convergence.png and .json to --out.
 """
 
 import argparse
-import json
 import os
 import time
 
@@ -48,8 +47,7 @@ def run(quick: bool, out: str) -> dict:
     wall = time.perf_counter() - wall
     os.makedirs(out, exist_ok=True)
     result = dict(rows=rows, wall_time_s=wall)
-    with open(os.path.join(out, "omega_c_convergence.json"), "w") as f:
-        json.dump(result, f, indent=2)
+    rs.save_json(os.path.join(out, "omega_c_convergence.json"), result)
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
     for hydro, style in ((True, "o-"), (False, "s--")):
         sel = [r for r in rows if r["hydrodynamics"] == hydro]

@@ -53,8 +53,16 @@ def test_follow_stops_when_straightened_and_continues_the_azimuth():
     chunk = 1 / abs(gamma)
     stop = rs.StopRule(straightened=0.01)
     chunks = list(
-        rs.follow(rod, y0, duration=40 * chunk, chunk_time=chunk, saves_per_chunk=4, stop=stop,
-                  rtol=1e-8, atol=1e-8)
+        rs.follow(
+            rod,
+            y0,
+            duration=40 * chunk,
+            chunk_time=chunk,
+            saves_per_chunk=4,
+            stop=stop,
+            rtol=1e-8,
+            atol=1e-8,
+        )
     )
     assert chunks[-1].stop == "straightened" and len(chunks) < 40
     assert all(c.stop is None for c in chunks[:-1])
@@ -63,8 +71,13 @@ def test_follow_stops_when_straightened_and_continues_the_azimuth():
     # one azimuth across chunk boundaries: chi stays near the linear value throughout
     late = run.observables.chi[len(run.ts) // 2 :]
     np.testing.assert_allclose(late, chi, rtol=0.02)
-    assert rs.classify(float(run.observables.extension[-1]),
-                       float(run.observables.end_radius[-1]) / rod.n_bonds) == rs.TWIRLING
+    assert (
+        rs.classify(
+            float(run.observables.extension[-1]),
+            float(run.observables.end_radius[-1]) / rod.n_bonds,
+        )
+        == rs.TWIRLING
+    )
 
 
 def test_bad_follow_arguments_are_refused():
