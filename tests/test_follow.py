@@ -90,3 +90,24 @@ def test_bad_follow_arguments_are_refused():
     thermal = rs.Rod(n_bonds=4, bend_modulus=2.0, twist_modulus=2.0, temperature=1.0)
     with pytest.raises(ValueError, match="needs the step dt"):
         next(rs.follow(thermal, rs.straight(thermal), duration=1.0, chunk_time=0.1))
+
+
+def test_sliding_base_is_recentred_and_returned_in_the_lab():
+    # A force along x drags an axially sliding base; each chunk is solved with the base
+    # shifted back to x = 0 and the saved states are shifted forward again, so they
+    # are the lab trajectory of one uninterrupted solve.
+    rod = rs.Rod(
+        n_bonds=4,
+        bend_modulus=10.0,
+        twist_modulus=20.0,
+        drive=1.0,
+        base="axial",
+        external_force=30.0,
+        mobility=rs.FreeDraining(),
+    )
+    y0 = rs.arc(rod, 0.3)
+    chunks = list(rs.follow(rod, y0, duration=0.4, chunk_time=0.1, rtol=1e-9, atol=1e-9))
+    assert chunks[-1].base_offset > 0.5  # the base has moved by more than half a bead
+    whole = rs.solve_deterministic(rod, y0, jnp.linspace(0.0, 0.4, 5), rtol=1e-9, atol=1e-9)
+    ends = np.stack([c.ys[-1] for c in chunks])
+    np.testing.assert_allclose(ends, whole.ys[1:], atol=1e-6)
