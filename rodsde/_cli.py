@@ -13,7 +13,7 @@ import numpy as np
 from ._memory import check_memory
 
 
-DEFAULT_KICK = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
+DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
 
 
 def _positive_int(text, minimum=1):
@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
         "at its base; writes DIR/results.nc, DIR/summary.json and DIR/figure.png. "
         "Defaults: the paper's Fig. 1(a) case, N = 30, L_p/L = 1000, omega/omega_c = 1.2, "
         f"zero temperature, from a straight rod with a small kick (a circular arc of "
-        f"bending angle {DEFAULT_KICK} rad, R/L ~ 1%).",
+        f"bending angle {DEFAULT_ALPHA} rad, R/L ~ 1%).",
     )
     _add_shared(run)
     run.add_argument(
@@ -146,9 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--alpha",
         type=_finite,
-        default=DEFAULT_KICK,
+        default=DEFAULT_ALPHA,
         metavar="RAD",
-        help=f"bending angle of the initial arc, rad, |alpha| <= pi (default {DEFAULT_KICK})",
+        help=f"bending angle of the initial arc, rad, |alpha| <= pi (default {DEFAULT_ALPHA})",
     )
     run.add_argument(
         "--base",

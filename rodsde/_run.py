@@ -106,7 +106,7 @@ class ChunkReport:
     stop: str | None = None
 
 
-KICK = 0.1  # largest thermal displacement of a bead per implicit step (a)
+MAX_THERMAL_DISPLACEMENT = 0.1  # largest thermal displacement of a bead per implicit step (a)
 
 
 def thermal_step(
@@ -119,9 +119,9 @@ def thermal_step(
     - implicit: stable at any step, so the step is set by what must be resolved:
       2 `safety` / max(|omega|, omega_c), at most one radian of drive rotation per step
       with the default safety (the whirling rates chi and the growth rates are
-      1e-3 ... 1e-1 of omega_c), and at most `KICK`^2 / (2 mu0 k_BT), so that the
+      1e-3 ... 1e-1 of omega_c), and at most `MAX_THERMAL_DISPLACEMENT`^2 / (2 mu0 k_BT), so that the
       thermal displacement of a bead per step, sqrt(2 mu0 k_BT dt), stays below
-      `KICK` = 0.1 bond lengths (larger kicks stretch the bonds, see
+      `MAX_THERMAL_DISPLACEMENT` = 0.1 bond lengths (larger kicks stretch the bonds, see
       `LinearlyImplicitEulerMaruyama`); never below the explicit limit. The kick bound
       is the tighter one for L_p/L below about 200 (at N = 30).
 
@@ -146,11 +146,11 @@ def thermal_step(
             scale = max(float(rod.drive.peak()), omega_c)
             drive_bound = 2 * safety / scale
             temperature = float(rod.temperature)
-            kick_bound = KICK**2 / (2 * temperature) if temperature > 0 else np.inf
+            kick_bound = MAX_THERMAL_DISPLACEMENT**2 / (2 * temperature) if temperature > 0 else np.inf
             if drive_bound <= kick_bound:
                 dt, rule = drive_bound, f"{2 * safety:g} / max(|omega|, omega_c)"
             else:
-                dt, rule = kick_bound, f"thermal kick sqrt(2 mu0 k_BT dt) = {KICK:g} a"
+                dt, rule = kick_bound, f"thermal kick sqrt(2 mu0 k_BT dt) = {MAX_THERMAL_DISPLACEMENT:g} a"
             if dt < limit:
                 dt, rule = limit, "explicit stability limit"
         else:
