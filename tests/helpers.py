@@ -2,6 +2,7 @@ import contextlib
 import importlib.util
 import pathlib
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -88,3 +89,55 @@ def count_compiles():
         yield compiles
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def thermal_steps(rod, y0, dt, keys, solver=None, t0=0.0):
+    """One step of size `dt` of `rodsde.solve_thermal` from `y0` for each of `keys`
+    (independent Brownian increments): the states after it, shape `(keys, state)`."""
+
+    def step(key):
+        sol = rs.solve_thermal(rod, y0, jnp.asarray(t0), 1, jnp.asarray(dt), key, solver=solver)
+        return sol.ys[0]
+
+    return eqx.filter_vmap(step)(keys)
+
+
+# Position coordinates (flat index 3 i + alpha) each base holds: the clamp all of
+# beads 0 and 1, the axial base their y and z.
+HELD = {"clamped": [0, 1, 2, 3, 4, 5], "axial": [1, 2, 4, 5], "free": []}
+
+
+def rotne_prager_matrix(r):
+    """The Rotne-Prager-Yamakawa mobility (units mu0) of beads of diameter 1 at `r`,
+    straight from the pair formula in numpy."""
+    r = np.asarray(r, float)
+    n = len(r)
+    mu = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        for j in range(n):
+            d = r[i] - r[j]
+            x = np.linalg.norm(d)
+            if i == j:
+                block = np.eye(3)
+            else:
+                rr = np.outer(d, d) / x**2
+                if x >= 1:
+                    iso, aniso = 1 + 1 / (6 * x**2), 1 - 1 / (2 * x**2)
+                    block = 3 / (8 * x) * (iso * np.eye(3) + aniso * rr)
+                else:
+                    block = (1 - 9 * x / 16) * np.eye(3) + 3 * x / 16 * rr
+            mu[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] = block
+    return mu
+
+
+def schur_mobility(r, base):
+    """Mobility of the free coordinates with the `base` coordinates held by virtual
+    forces: mu_ff - mu_fc mu_cc^-1 mu_cf; returns (free indices, it, plain mu_ff)."""
+    mu = rotne_prager_matrix(r)
+    c = np.asarray(HELD[base], int)
+    f = np.setdiff1d(np.arange(len(mu)), c)
+    mff = mu[np.ix_(f, f)]
+    if c.size == 0:
+        return f, mff, mff
+    coupling = mu[np.ix_(f, c)] @ np.linalg.solve(mu[np.ix_(c, c)], mu[np.ix_(c, f)])
+    return f, mff - coupling, mff
