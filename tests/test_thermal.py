@@ -6,6 +6,8 @@ import pytest
 
 import rodsde as rs
 
+from .helpers import random_configuration, random_rod, schur_mobility, thermal_steps
+
 
 def _undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
     return rs.Rod(
@@ -74,6 +76,34 @@ def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     check(u, u_exact, 0.02)
     check(omega3, 0.0, 0.0)  # no spurious twist drift
     check(omega3**2, 1 / twist, 0.02)
+
+
+def test_bond_length_at_the_clamp_is_boltzmann(getkey):
+    # The Ito drift k_BT div(mu_eff) is what makes the held base sample the Boltzmann
+    # distribution: mu is divergence-free, mu_eff is not, through the hydrodynamic
+    # coupling to the held beads. It is largest next to the clamp. N = 2: only bead 2
+    # moves, on a soft bond (K = 16) at bead 1, so its length b has the exact average
+    # of p(b) ~ b^2 exp(-K (b - 1)^2 / 2), whatever the (soft, A = 1) bending does.
+    # Without the Ito drift the missing outward push shortens the bond: <b> comes out
+    # 0.0077 a low, 7 standard errors of this sample (32 runs x 20000 steps, the first
+    # 10 % dropped; b decorrelates in ~5 steps).
+    stretch = 16.0
+    rod = rs.Rod(
+        n_bonds=2, bend_modulus=1.0, twist_modulus=3.0, stretch_modulus=stretch, temperature=1.0
+    )
+    y0 = rs.straight(rod)
+    # lambda dt = 0.2 on the stretch mode: the explicit scheme's bias on <b> is
+    # below the statistical error here
+    dt = 0.1 * rs.max_stable_step(rod, y0)
+    ys = _ensemble(rod, y0, 20000, dt, jax.random.split(getkey(), 32), save_every=10)
+    r = np.asarray(ys[:, ys.shape[1] // 10 :, : 3 * rod.n_beads]).reshape(32, -1, 3, 3)
+    per_run = np.linalg.norm(r[:, :, 2] - r[:, :, 1], axis=-1).mean(axis=1)
+    mean, err = per_run.mean(), per_run.std(ddof=1) / np.sqrt(len(per_run))
+    b = np.linspace(1e-6, 1 + 40 / np.sqrt(stretch), 200_001)
+    w = b**2 * np.exp(-0.5 * stretch * (b - 1) ** 2)
+    exact = np.sum(w * b) / np.sum(w)  # uniform grid, smooth integrand: converged
+    assert err < 0.0077 / 5  # the sample resolves the Ito drift's effect
+    assert abs(mean - exact) < 3 * err, (mean, exact, err)
 
 
 def _linear_sample(rod, y0, cov, key, n):
@@ -219,6 +249,40 @@ def test_short_time_diffusion_matches_mobility(getkey):
     # sampling error of a covariance entry ~ sqrt((mu_ii mu_jj + mu_ij^2) / samples)
     tol = 5 * np.sqrt(2.0 / len(keys))
     np.testing.assert_allclose(cov, meff, atol=tol)
+
+
+@pytest.mark.parametrize("base", ["clamped", "axial"])
+def test_step_noise_has_the_schur_complement_covariance(getkey, base):
+    # Holding the base coordinates c by virtual forces leaves the free ones f with the
+    # mobility mu_ff - mu_fc mu_cc^-1 mu_cf, and fluctuation-dissipation gives one step's
+    # position increments the covariance 2 k_BT dt times it. The reference is built
+    # here from the Rotne-Prager pair formula, independently of the package.
+    rod = random_rod(6, base=base, temperature=1.0)
+    r, theta = random_configuration(rod, getkey())
+    y0 = rod.pack(r, theta)
+    free, schur, plain = schur_mobility(r, base)
+    held = np.setdiff1d(np.arange(3 * rod.n_beads), free)
+    # exactly, the noise factor: L L^T = Schur complement, L zero on held coordinates
+    chol = np.asarray(rod.noise_factor(r))
+    np.testing.assert_allclose((chol @ chol.T)[np.ix_(free, free)], schur, atol=1e-12)
+    np.testing.assert_array_equal(chol[held], 0.0)
+    # statistically, from the increments the solver takes
+    n, dt = 16000, 1e-6
+    ys = np.asarray(thermal_steps(rod, y0, dt, jax.random.split(getkey(), n)))
+    dr = ys[:, : 3 * rod.n_beads] - np.asarray(y0)[None, : 3 * rod.n_beads]
+    np.testing.assert_array_equal(dr[:, held], 0.0)
+    # The drift part of the explicit step is the same for every sample and drops out
+    # of the centred covariance.
+    dr = dr[:, free] - dr[:, free].mean(axis=0)
+    cov = dr.T @ dr / (n - 1) / (2 * dt)
+    # sampling error of entry (i, j): sqrt((S_ii S_jj + S_ij^2) / n); 5 of them, for
+    # the largest of ~ 200 independent entries to pass
+    d = np.diag(schur)
+    tol = 5 * np.sqrt((np.outer(d, d) + schur**2) / n)
+    assert np.all(np.abs(cov - schur) < tol), np.max(np.abs(cov - schur) / tol)
+    # and the base's correction is resolved: in its worst entry plain mu_ff is more
+    # than twice the tolerance (10 standard errors) away, so sampling it would fail
+    assert np.max(np.abs(plain - schur) / tol) > 2
 
 
 def test_thermal_run_through_z_axis_stays_finite(getkey):
