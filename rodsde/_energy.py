@@ -85,7 +85,7 @@ def strains(
 
 def bend_energy(bend: Float[Array, "vertices 2 2"], bend_modulus, intrinsic_strain):
     """a A/2 sum over beads of |Omega - Omega^0|^2, averaged over the two sides."""
-    return 0.25 * bend_modulus * jnp.sum((bend - intrinsic_strain[:2]) ** 2)
+    return 0.25 * bend_modulus * jnp.sum((bend - intrinsic_strain[None, None, :2]) ** 2)
 
 
 def twist_energy(twist: Float[Array, " vertices"], twist_modulus, intrinsic_strain):

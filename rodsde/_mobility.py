@@ -94,10 +94,10 @@ class RotnePrager(AbstractMobility):
         n = positions.shape[0]
         out = []
         for b in beads:
-            iso, aniso, rhat = _rpy_scalars(positions - positions[b])
+            iso, aniso, rhat = _rpy_scalars(positions - positions[b][None, :])
             eye3 = jnp.eye(3, dtype=positions.dtype)
             blk = (
-                iso[:, None, None] * eye3
+                iso[:, None, None] * eye3[None, :, :]
                 + aniso[:, None, None] * rhat[:, :, None] * rhat[:, None, :]
             )
             out.append(blk.reshape(3 * n, 3))

@@ -432,7 +432,7 @@ class Rod(eqx.Module):
         if not isinstance(self.mobility, RotnePrager):
             return self._own_column_jacobian_generic(positions)
         grad_pair = jax.vmap(jax.jacfwd(rotne_prager_pair))
-        blocks = [grad_pair(positions[2:] - positions[b]) for b in (0, 1)]
+        blocks = [grad_pair(positions[2:] - positions[b][None, :]) for b in (0, 1)]
         # column a is held coordinate c_a = 3 b_a + beta_a
         return jnp.stack([blocks[k // 3][:, :, k % 3, :] for k in c], axis=2)
 

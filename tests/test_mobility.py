@@ -14,7 +14,7 @@ def _chains(n=8):
     folded = jnp.concatenate(
         [straight[:half], jnp.stack([x[:half][::-1], 1.2 + 0 * x[:half], 0 * x[:half]], -1)]
     )
-    overlapping = 0.4 * straight + jnp.array([0.0, 0.0, 0.0])
+    overlapping = 0.4 * straight + jnp.array([[0.0, 0.0, 0.0]])
     return {"straight": straight, "folded": folded, "overlapping": overlapping}
 
 

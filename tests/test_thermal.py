@@ -243,7 +243,7 @@ def test_short_time_diffusion_matches_mobility(getkey):
     dt = 1e-6
     keys = jax.random.split(getkey(), 4000)
     ys = _ensemble(rod, y0, 1, dt, keys, save_every=1)[:, 0]
-    dr = (ys - y0)[:, : 3 * rod.n_beads]
+    dr = (ys - y0[None, :])[:, : 3 * rod.n_beads]
     cov = dr.T @ dr / len(keys) / (2 * dt)
     meff = rod.effective_mobility(rod.unpack(y0)[0])
     # sampling error of a covariance entry ~ sqrt((mu_ii mu_jj + mu_ij^2) / samples)
