@@ -1,6 +1,7 @@
 """The `rodsde` command line."""
 
 import argparse
+import importlib.metadata
 import json
 import math
 import os
@@ -9,8 +10,10 @@ import time
 
 import numpy as np
 
+from ._memory import check_memory
 
-DEFAULT_KICK = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
+
+DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
 
 
 def _positive_int(text, minimum=1):
@@ -21,6 +24,10 @@ def _positive_int(text, minimum=1):
     if value < minimum:
         raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
     return value
+
+
+def _nonnegative_int(text):
+    return _positive_int(text, minimum=0)
 
 
 def _bonds(text):
@@ -84,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Elastohydrodynamics of a rotating elastic filament (reduced units: "
         "length a, energy k_BT, time tau0 = a^2/(mu0 k_BT)).",
     )
+    parser.add_argument(
+        "--version", action="version", version=f"rodsde {importlib.metadata.version('rodsde')}"
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser(
         "run",
@@ -92,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
         "at its base; writes DIR/results.nc, DIR/summary.json and DIR/figure.png. "
         "Defaults: the paper's Fig. 1(a) case, N = 30, L_p/L = 1000, omega/omega_c = 1.2, "
         f"zero temperature, from a straight rod with a small kick (a circular arc of "
-        f"bending angle {DEFAULT_KICK} rad, R/L ~ 1%).",
+        f"bending angle {DEFAULT_ALPHA} rad, R/L ~ 1%).",
     )
     _add_shared(run)
     run.add_argument(
@@ -110,10 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--seed",
-        type=_positive_int,
+        type=_nonnegative_int,
         default=0,
         metavar="S",
-        help="random seed of the thermal noise (default 0)",
+        help="random seed of the thermal noise, >= 0 (default 0)",
     )
     run.add_argument(
         "--t-end",
@@ -136,9 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--alpha",
         type=_finite,
-        default=DEFAULT_KICK,
+        default=DEFAULT_ALPHA,
         metavar="RAD",
-        help=f"bending angle of the initial arc, rad, |alpha| <= pi (default {DEFAULT_KICK})",
+        help=f"bending angle of the initial arc, rad, |alpha| <= pi (default {DEFAULT_ALPHA})",
     )
     run.add_argument(
         "--base",
@@ -211,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=4.11e-21,
         metavar="J",
         help="k_BT in J, for the SI copy (default 4.11e-21, 298 K)",
+    )
+    run.add_argument(
+        "--lab-frame",
+        action="store_true",
+        help="zero temperature: solve every chunk in the lab frame (default: once the "
+        "rod is bent, R/L > 0.05, each chunk turns with its crankshaft frequency, "
+        "where the whirling rod is nearly at rest and the solver's steps are ~10x longer)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -333,6 +350,7 @@ def _run(args) -> int:
         seed=args.seed,
         rtol=args.rtol,
         atol=args.rtol,
+        turn_when=None if args.lab_frame else rs.RunConfig.turn_when,
     )
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "results.nc")
@@ -352,7 +370,8 @@ def _run(args) -> int:
                 f"chunk {rep.chunk + 1}/{rep.chunks}  t = {rep.t:.4g} tau0 "
                 f"(t omega_c = {rep.t * omega_c:.4g})  R/L = {rep.end_radius / args.bonds:.3e}"
                 f"  chi = {rep.chi:.4g}  M = {rep.base_torque:.4g}  "
-                f"[{rep.steps} steps, {rep.wall:.1f} s]",
+                f"[{rep.steps} steps, {rep.wall:.1f} s"
+                + (f", frame turning at {rep.frame_rotation:.4g}]" if rep.frame_rotation else "]"),
                 flush=True,
             )
 
@@ -393,8 +412,7 @@ def _run(args) -> int:
         results=path,
         parameters=attrs,
     )
-    with open(os.path.join(args.out, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    rs.save_json(os.path.join(args.out, "summary.json"), summary, indent=2)
     rs.plot_run(ds, os.path.join(args.out, "figure.png"), omega_c=omega_c)
     if not args.quiet:
         print(f"state: {label}; wrote {path}, summary.json and figure.png in {wall:.0f} s")
@@ -404,8 +422,9 @@ def _run(args) -> int:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _enable_compilation_cache()
     try:
+        check_memory(args.bonds)  # before any JAX work
+        _enable_compilation_cache()
         if args.command == "run":
             return _run(args)
         if args.command == "critical":

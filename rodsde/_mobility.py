@@ -109,10 +109,10 @@ class RotnePrager(AbstractMobility):
         n = positions.shape[0]
         out = []
         for b in beads:
-            iso, aniso, rhat = _rpy_scalars(positions - positions[b])
+            iso, aniso, rhat = _rpy_scalars(positions - positions[b][None, :])
             eye3 = jnp.eye(3, dtype=positions.dtype)
             blk = (
-                iso[:, None, None] * eye3
+                iso[:, None, None] * eye3[None, :, :]
                 + aniso[:, None, None] * rhat[:, :, None] * rhat[:, None, :]
             )
             out.append(blk.reshape(3 * n, 3))
@@ -122,7 +122,7 @@ class RotnePrager(AbstractMobility):
         others = jnp.asarray(_others(positions.shape[0], beads))
         grad_pair = jax.vmap(jax.jacfwd(rotne_prager_pair))
         # (others, alpha, beta, gamma) for each b; column 3 k + beta is bead beads[k]
-        blocks = [grad_pair(positions[others] - positions[b]) for b in beads]
+        blocks = [grad_pair(positions[others] - positions[b][None, :]) for b in beads]
         return jnp.concatenate(blocks, axis=2)
 
 

@@ -15,11 +15,11 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._base import AbstractBase, AxialBase, ClampedBase, FreeBase
+from ._drive import AbstractDrive, ConstantDrive
 from ._energy import elastic_energy, ElasticEnergy, Strains, strains
 from ._frames import AbstractFrame, tangents, TransportFrame
 from ._mechanics import elastic_forces, kinematic_twist, twist_rates
 from ._mobility import AbstractMobility, FreeDraining, RotnePrager
-from ._protocols import AbstractDrive, ConstantDrive
 from ._units import ReducedParameters
 
 

@@ -98,7 +98,8 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     y1 = y0 + (I - dt J)^-1 D, where D is the increment of `GeometricEulerMaruyama`
     (drift, Ito drift, noise and the geometric twist update) and J the stiff part of
     the drift Jacobian at y0 (`drift.stiff_jacobian`; for `RodDrift`,
-    `rodsde.stiff_jacobian`: mobility times the banded force Jacobian, from 20 JVPs). This is one Newton step of drift-implicit Euler-Maruyama:
+    `rodsde.stiff_jacobian`: mobility times the banded force Jacobian, from 20 JVPs).
+    This is one Newton step of drift-implicit Euler-Maruyama:
     strong order 1/2 and weak order 1 like Euler-Maruyama, but a mode of rate lambda is
     multiplied by 1/(1 + lambda dt) per step instead of (1 - lambda dt), so the step is
     limited by accuracy on the slow modes, not by the fastest one.

@@ -107,4 +107,3 @@ class RodNoise(dfx.AbstractTerm):
     def vf_prod(self, t, y, args, control):
         # G dW without materialising G
         return self.rod.noise_to_state(y, control)
-

@@ -14,7 +14,6 @@ Writes fig2a_growth_rate.png and .json to --out.
 """
 
 import argparse
-import json
 import os
 import time
 
@@ -37,12 +36,12 @@ def measure(rod, omega, gamma_guess, n_save=80):
     t_end = 4.5 / gamma_guess
     ts = jnp.linspace(0.0, t_end, n_save)
     sol = rs.solve_deterministic(rod, y0, ts, rtol=1e-7, atol=1e-7)
-    obs = rs.observables(rod, sol.ts, sol.ys)
-    radius = obs["end_radius"] / rod.n_bonds
+    obs = rs.observables(rod, sol.ts, sol.ys, sol.end_azimuth)
+    radius = obs.end_radius / rod.n_bonds
     t = np.asarray(sol.ts)
     window = (radius > 0.01) & (radius < 0.1) & (t > 0.3 * t_end / 4.5)
     gamma = float(np.polyfit(t[window], np.log(radius[window]), 1)[0])
-    chi = float(np.median(obs["chi"][window]))
+    chi = float(np.median(obs.chi[window]))
     return gamma, chi, int(window.sum()), int(sol.num_steps)
 
 
@@ -88,8 +87,7 @@ def run(quick: bool, out: str) -> dict:
     wall = time.perf_counter() - wall
     os.makedirs(out, exist_ok=True)
     result = dict(rods=results, wall_time_s=wall)
-    with open(os.path.join(out, "fig2a_growth_rate.json"), "w") as f:
-        json.dump(result, f, indent=2)
+    rs.save_json(os.path.join(out, "fig2a_growth_rate.json"), result)
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
     markers = iter("osD^v")
     for r in results:

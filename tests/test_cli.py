@@ -1,0 +1,89 @@
+import argparse
+import subprocess
+import sys
+
+import pytest
+
+import rodsde as rs
+from rodsde._cli import build_parser
+
+
+def _subparsers(parser):
+    (action,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices
+
+
+@pytest.mark.parametrize("command", sorted(_subparsers(build_parser())))
+def test_every_default_round_trips(command):
+    parser = build_parser()
+    defaults = vars(parser.parse_args([command]))
+    checked = 0
+    for action in _subparsers(parser)[command]._actions:
+        if not action.option_strings or action.nargs == 0 or action.default is None:
+            continue  # help, flags, and options whose default means "choose for me"
+        option = max(action.option_strings, key=len)
+        parsed = vars(parser.parse_args([command, option, str(action.default)]))
+        assert parsed == defaults, option
+        checked += 1
+    assert checked >= 3
+
+
+def test_seed_zero_is_accepted_and_negative_refused(capsys):
+    parser = build_parser()
+    assert parser.parse_args(["run", "--seed", "0"]).seed == 0
+    with pytest.raises(SystemExit) as exit_:
+        parser.parse_args(["run", "--seed", "-1"])
+    assert exit_.value.code == 2
+    assert "--seed: must be >= 0, got -1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("entry", [["-m", "rodsde"], ["-m", "rodsde._cli"]])
+def test_version(entry):
+    proc = subprocess.run([sys.executable, *entry, "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"rodsde {rs.__version__}"
+
+
+def test_python_dash_m_rodsde_runs_the_command_line():
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde", "critical", "--help"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: rodsde critical")
+    proc = subprocess.run([sys.executable, "-m", "rodsde"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith("rodsde: error:")
+
+
+def test_check_memory():
+    need = rs.check_memory(30, available=2**40)
+    assert 0 < need < 2**30
+    with pytest.raises(ValueError, match=r"^n_bonds = 3000 needs about .* GiB .*; this machine "):
+        rs.check_memory(3000, available=2**20)
+    with pytest.raises(ValueError, match="n_bonds must be an integer >= 1"):
+        rs.check_memory(0)
+
+
+def test_check_memory_without_a_known_limit_checks_nothing(monkeypatch):
+    from rodsde import _memory
+
+    assert _memory._available() > 0
+    monkeypatch.setattr(_memory, "_available", lambda: None)
+    assert rs.check_memory(100_000) > 2**40
+
+
+@pytest.mark.parametrize("command", ["run", "critical"])
+def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
+    out = ["--out", str(tmp_path / "out")] if command == "run" else []
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde", command, "--bonds", "100000", *out],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"rodsde {command}: error: n_bonds = 100000 needs about ")
+    assert lines[0].endswith(" available.") and "TiB" in lines[0]
+    assert not (tmp_path / "out").exists()
