@@ -663,8 +663,8 @@ def main(argv=None) -> int:
     numpy_ok = bool(np.all(np.isfinite(y_numpy)))
 
     # 5. the linearly implicit scheme at its automatic step: simulated time per second
-    implicit_step = rs.thermal_step(rod, y0, "implicit")
-    dt_implicit = jnp.asarray(implicit_step["dt"])
+    implicit_step = rs.choose_thermal_step(rod, y0, "implicit")
+    dt_implicit = jnp.asarray(implicit_step.dt)
     implicit_steps = max(1, args.steps // 10)
 
     def run_implicit():
@@ -685,7 +685,7 @@ def main(argv=None) -> int:
     t_implicit, sol_implicit = best_time(run_implicit, reps)
     implicit_ok = bool(np.all(np.isfinite(np.asarray(sol_implicit.ys))))
     tau_per_s_explicit = args.steps * dt / t_diffrax
-    tau_per_s_implicit = implicit_steps * implicit_step["dt"] / t_implicit
+    tau_per_s_implicit = implicit_steps * implicit_step.dt / t_implicit
 
     # 6. default run
     t_default = default_run() if args.with_default_run else None
@@ -720,9 +720,9 @@ def main(argv=None) -> int:
         diffrax_over_scan_target=1.5,
         numpy_steps_per_s=args.numpy_steps / t_numpy,
         implicit=dict(
-            dt=implicit_step["dt"],
-            dt_over_limit=implicit_step["dt_over_limit"],
-            rule=implicit_step["rule"],
+            dt=implicit_step.dt,
+            dt_over_limit=implicit_step.dt_over_limit,
+            rule=implicit_step.rule,
             steps_per_s=implicit_steps / t_implicit,
             simulated_tau0_per_s=tau_per_s_implicit,
             explicit_simulated_tau0_per_s=tau_per_s_explicit,
@@ -793,7 +793,7 @@ def main(argv=None) -> int:
                 "implicit steps, 1 trajectory",
                 results["implicit"]["steps_per_s"],
                 "1/s",
-                f"dt = {implicit_step['dt']:.3g} ({implicit_step['dt_over_limit']:.0f}x limit)",
+                f"dt = {implicit_step.dt:.3g} ({implicit_step.dt_over_limit:.0f}x limit)",
             ),
             (
                 "simulated time, implicit / explicit",

@@ -85,10 +85,11 @@ from ._plot import plot_run as plot_run
 from ._provenance import provenance as provenance, save_json as save_json
 from ._rod import Rod as Rod
 from ._run import (
+    choose_thermal_step as choose_thermal_step,
     ChunkReport as ChunkReport,
     RunConfig as RunConfig,
     simulate as simulate,
-    thermal_step as thermal_step,
+    ThermalStep as ThermalStep,
 )
 from ._shapes import (
     arc as arc,
@@ -102,7 +103,7 @@ from ._solve import (
     Solution as Solution,
     solve_deterministic as solve_deterministic,
     solve_thermal as solve_thermal,
-    stiffness as stiffness,
+    spectral_radius as spectral_radius,
 )
 from ._solvers import (
     GeometricEulerMaruyama as GeometricEulerMaruyama,

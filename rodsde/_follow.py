@@ -72,7 +72,7 @@ class Chunk(eqx.Module):
       lab.
     - `base_offset`: x of the base bead at the chunk's start (a); the solve ran with the
       rod shifted back by it, and `ys` has it added back.
-    - `num_steps`: solver steps. `dt_last`: the step to start the next chunk with (tau0).
+    - `num_steps`: solver steps. `dt_next`: the step to start the next chunk with (tau0).
     - `result`: the solver's `diffrax.RESULTS`; `ts`, `ys` hold only the frames before
       a failure.
     - `stop`: why the run ends after this chunk, `None` if it goes on: `"straightened"`,
@@ -86,7 +86,7 @@ class Chunk(eqx.Module):
     frame_rotation: float
     base_offset: float
     num_steps: int
-    dt_last: float
+    dt_next: float
     result: dfx.RESULTS
     stop: str | None
 
@@ -275,14 +275,14 @@ def follow(
             frame_rotation=frame,
             base_offset=offset,
             num_steps=int(sol.num_steps),
-            dt_last=float(sol.dt_last),
+            dt_next=float(sol.mean_step),
             result=sol.result,
             stop=reason,
         )
         if reason is not None:
             return
         y, phi = jnp.asarray(ys_[-1]), float(azimuth[-1])
-        dt0 = float(sol.dt_last)
+        dt0 = float(sol.mean_step)
 
 
 class Trajectory(eqx.Module):

@@ -9,7 +9,6 @@ Reduced units throughout: length a, energy k_BT, time tau0 = a^2 / (mu0 k_BT).
 """
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -21,30 +20,13 @@ from ._frames import AbstractFrame, tangents, TransportFrame
 from ._mechanics import elastic_forces, kinematic_twist, twist_rates
 from ._mobility import AbstractMobility, FreeDraining, RotnePrager
 from ._units import ReducedParameters
+from ._validate import finite, integer, nonnegative, positive
 
 
 __all__ = ["Rod", "BASES"]
 
 _BASES = {base.name: base for base in (ClampedBase, AxialBase, FreeBase)}
 BASES = tuple(_BASES)
-
-
-def _positive(name, value):
-    value = jnp.asarray(value, dtype=float)
-    if not isinstance(value, jax.core.Tracer):
-        if not (np.all(np.isfinite(value)) and np.all(value > 0)):
-            raise ValueError(f"{name} must be finite and > 0, got {value}.")
-    return value
-
-
-def _finite(name, value, shape=()):
-    value = jnp.asarray(value, dtype=float)
-    if value.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {value.shape}.")
-    if not isinstance(value, jax.core.Tracer):
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be finite, got {value}.")
-    return value
 
 
 class Rod(eqx.Module):
@@ -97,28 +79,23 @@ class Rod(eqx.Module):
         frame: AbstractFrame | None = None,
         base: str | AbstractBase = "clamped",
     ):
-        if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 2:
-            raise ValueError(f"n_bonds (N) must be an integer >= 2, got {n_bonds!r}.")
+        n_bonds = integer("n_bonds (N)", n_bonds, 2)
         if isinstance(base, str):
             if base not in _BASES:
                 raise ValueError(f"base must be one of {BASES}, got {base!r}.")
             base = _BASES[base]()
         self.n_bonds = int(n_bonds)
-        self.bend_modulus = _positive("bend_modulus (A)", bend_modulus)
-        self.twist_modulus = _positive("twist_modulus (C)", twist_modulus)
+        self.bend_modulus = positive("bend_modulus (A)", bend_modulus, shape=None)
+        self.twist_modulus = positive("twist_modulus (C)", twist_modulus, shape=None)
         if stretch_modulus is None:
             stretch_modulus = 16 * self.bend_modulus
-        self.stretch_modulus = _positive("stretch_modulus (K)", stretch_modulus)
-        self.intrinsic_strain = _finite("intrinsic_strain", intrinsic_strain, (3,))
-        self.rotational_mobility = _positive("rotational_mobility", rotational_mobility)
-        temperature = jnp.asarray(temperature, dtype=float)
-        if not isinstance(temperature, jax.core.Tracer):
-            if not (np.isfinite(temperature) and temperature >= 0):
-                raise ValueError(f"temperature must be finite and >= 0, got {temperature}.")
-        self.temperature = temperature
-        self.external_force = _finite("external_force", external_force)
+        self.stretch_modulus = positive("stretch_modulus (K)", stretch_modulus, shape=None)
+        self.intrinsic_strain = finite("intrinsic_strain", intrinsic_strain, (3,))
+        self.rotational_mobility = positive("rotational_mobility", rotational_mobility, shape=None)
+        self.temperature = nonnegative("temperature", temperature, shape=None)
+        self.external_force = finite("external_force", external_force, shape=None)
         if not isinstance(drive, AbstractDrive):
-            drive = ConstantDrive(_finite("omega", drive))
+            drive = ConstantDrive(finite("omega", drive, shape=None))
         self.drive = drive
         self.mobility = RotnePrager() if mobility is None else mobility
         self.frame = TransportFrame() if frame is None else frame

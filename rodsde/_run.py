@@ -21,7 +21,7 @@ from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
 from ._units import critical_frequency_theory
 
 
-__all__ = ["RunConfig", "simulate", "ChunkReport", "thermal_step", "SCHEMES"]
+__all__ = ["RunConfig", "simulate", "ChunkReport", "choose_thermal_step", "ThermalStep", "SCHEMES"]
 
 SCHEMES = {
     "explicit": GeometricEulerMaruyama,
@@ -38,7 +38,7 @@ class RunConfig:
     - `saves_per_chunk`: frames saved per chunk.
     - `scheme`: thermal scheme, `"explicit"` (`GeometricEulerMaruyama`) or
       `"implicit"` (`LinearlyImplicitEulerMaruyama`).
-    - `dt`: thermal step; `None` chooses it (see `thermal_step`), and the choice is
+    - `dt`: thermal step; `None` chooses it (see `choose_thermal_step`), and the choice is
       recorded in the results file.
     - `dt_safety`: fraction of the step limit used when `dt` is `None`.
     - `seed`: random seed of the thermal noise.
@@ -109,9 +109,21 @@ class ChunkReport:
 MAX_THERMAL_DISPLACEMENT = 0.1  # largest thermal displacement of a bead per implicit step (a)
 
 
-def thermal_step(
+@dataclasses.dataclass(frozen=True)
+class ThermalStep:
+    """A thermal step and why it was chosen (times in tau0): `dt`, the explicit scheme's
+    stability limit `dt_stability_limit` (`rodsde.max_stable_step`), their ratio
+    `dt_over_limit` and the `rule` that set `dt`."""
+
+    dt: float
+    dt_stability_limit: float
+    dt_over_limit: float
+    rule: str
+
+
+def choose_thermal_step(
     rod: Rod, y0, scheme: str = "explicit", dt: float | None = None, safety: float = 0.5
-) -> dict:
+) -> ThermalStep:
     """Step size for a thermal run, and why (times in tau0).
 
     - explicit: `safety` x the stability limit 2 / (spectral radius of the drift
@@ -125,7 +137,7 @@ def thermal_step(
       `LinearlyImplicitEulerMaruyama`); never below the explicit limit. The kick bound
       is the tighter one for L_p/L below about 200 (at N = 30).
 
-    Returns a dict with `dt`, `dt_stability_limit`, `dt_over_limit` and `rule`.
+    Returns a `ThermalStep`.
     """
     limit = max_stable_step(rod, y0)
     if scheme == "explicit":
@@ -162,7 +174,7 @@ def thermal_step(
             rule = "given"
     else:
         raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {scheme!r}.")
-    return dict(dt=dt, dt_stability_limit=limit, dt_over_limit=dt / limit, rule=rule)
+    return ThermalStep(dt=dt, dt_stability_limit=limit, dt_over_limit=dt / limit, rule=rule)
 
 
 def simulate(
@@ -202,8 +214,8 @@ def simulate(
         frame=type(rod.frame).__name__,
     )
     if thermal:
-        step = thermal_step(rod, y0, config.scheme, config.dt, config.dt_safety)
-        dt = step["dt"]
+        step = choose_thermal_step(rod, y0, config.scheme, config.dt, config.dt_safety)
+        dt = step.dt
         # Whole steps per chunk, a multiple of the save interval, never above dt.
         steps_per_chunk = max(1, math.ceil(chunk_time / dt))
         save_every = max(1, steps_per_chunk // config.saves_per_chunk)
@@ -212,9 +224,9 @@ def simulate(
         meta.update(
             solver=SCHEMES[config.scheme].__name__,
             dt=dt,
-            dt_stability_limit=step["dt_stability_limit"],
-            dt_over_limit=dt / step["dt_stability_limit"],
-            dt_rule=step["rule"],
+            dt_stability_limit=step.dt_stability_limit,
+            dt_over_limit=dt / step.dt_stability_limit,
+            dt_rule=step.rule,
             save_every=save_every,
             seed=config.seed,
         )
@@ -269,7 +281,7 @@ def simulate(
                 positions,
                 chunk.ys[:, 3 * rod.n_beads :],
                 obs,
-                chunk.dt_last,
+                chunk.dt_next,
                 stopped=chunk.stop if chunk.stop not in (None, "duration", "failed") else None,
             )
         if chunk.failed:

@@ -24,7 +24,7 @@ __all__ = [
     "solve_deterministic",
     "solve_thermal",
     "max_stable_step",
-    "stiffness",
+    "spectral_radius",
 ]
 
 
@@ -39,7 +39,8 @@ class Solution(eqx.Module):
       saves are; starts from `atan2(z, y)` of the initial free end. Its time derivative
       is the crankshaft frequency chi.
     - `num_steps`, `num_accepted_steps`, `num_rejected_steps`: solver statistics.
-    - `dt_last`: the last step size taken (tau0), to restart the next chunk with.
+    - `mean_step`: the mean accepted step (tau0; the fixed step of a thermal solve), to
+      start the next chunk with.
     """
 
     ts: Float[Array, " times"]
@@ -49,7 +50,7 @@ class Solution(eqx.Module):
     num_steps: Array
     num_accepted_steps: Array
     num_rejected_steps: Array
-    dt_last: Float[Array, ""]
+    mean_step: Float[Array, ""]
 
 
 def _drift(t, y, rod):
@@ -106,7 +107,7 @@ def accumulated_azimuth(
     return base + _wrap(az - base_raw)
 
 
-def _solution(sol, dt_last, end_azimuth):
+def _solution(sol, mean_step, end_azimuth):
     stats = sol.stats
     return Solution(
         ts=sol.ts,
@@ -116,7 +117,7 @@ def _solution(sol, dt_last, end_azimuth):
         num_steps=stats["num_steps"],
         num_accepted_steps=stats["num_accepted_steps"],
         num_rejected_steps=stats["num_rejected_steps"],
-        dt_last=dt_last,
+        mean_step=mean_step,
     )
 
 
@@ -220,7 +221,7 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
     (save_ts, step_ts), (save_ys, step_az) = sol.ts, sol.ys
     # diffrax does not report the final step size; estimate it from the step count.
     span = ts[-1] - ts[0]
-    dt_last = span / jnp.maximum(sol.stats["num_accepted_steps"], 1)
+    mean_step = span / jnp.maximum(sol.stats["num_accepted_steps"], 1)
     # The solver's states are in the turning frame: accumulate the end azimuth there,
     # where it changes slowly, then add the frame's own turn.
     turn = frame_rotation * (save_ts - ts[0])
@@ -230,7 +231,7 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
     )
     ys = _rotate_about_x(rod, save_ys, turn)
     sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, ys))
-    return _solution(sol, dt_last, end_azimuth)
+    return _solution(sol, mean_step, end_azimuth)
 
 
 @eqx.filter_jit
@@ -294,7 +295,7 @@ def solve_thermal(
 
 
 @eqx.filter_jit
-def stiffness(rod: Rod, y: Float[Array, " state"], iterations: int = 200) -> Float[Array, ""]:
+def spectral_radius(rod: Rod, y: Float[Array, " state"], iterations: int = 200) -> Float[Array, ""]:
     """Spectral radius of the drift Jacobian at `y` (1/tau0), by power iteration.
 
     This is the rate of the fastest (stretch/twist/bend) mode that an explicit scheme
@@ -316,4 +317,4 @@ def max_stable_step(rod: Rod, y: Float[Array, " state"]) -> float:
     """Largest step (tau0) that explicit Euler-Maruyama can take stably at `y`:
     2 / (spectral radius of the drift Jacobian), since the stiff modes are real and
     decaying and Euler is stable for |1 + lambda dt| <= 1."""
-    return float(2.0 / stiffness(rod, y))
+    return float(2.0 / spectral_radius(rod, y))

@@ -111,7 +111,7 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     whirling and the transition) are sampled correctly to O(lambda dt). The linear J
     also misses the bond stretching |kick|^2 / 2 that the step's own noise causes (a
     bead moves by sqrt(2 mu0 k_BT dt) per step), so bonds are sampled too long by
-    O(dt); `rodsde.thermal_step` keeps that kick below a tenth of a bond.
+    O(dt); `rodsde.choose_thermal_step` keeps that kick below a tenth of a bond.
 
     `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
     energies that are not local along the chain (intrinsic curvature), where the

@@ -68,7 +68,7 @@ class Config:
       steps.
     - `max_kick`: if > 0, a stiffness whose step would move a free bead by more than
       `max_kick` (a) per step, sqrt(2 mu0 k_BT dt), runs with `refine` raised until it
-      does not (the bias of large kicks, see `rodsde.thermal_step`); jobs are run in
+      does not (the bias of large kicks, see `rodsde.choose_thermal_step`); jobs are run in
       groups of equal refine.
     """
 

@@ -155,7 +155,7 @@ class Run:
             keep["t"], keep["x1"] = c.ts, c.ys[:, 0]
             out.append(keep)
             self.y, self.t = jnp.asarray(c.ys[-1]), float(c.ts[-1])
-            self.azimuth, self.dt0 = float(c.observables.end_azimuth[-1]), c.dt_last
+            self.azimuth, self.dt0 = float(c.observables.end_azimuth[-1]), c.dt_next
             self.steps += c.num_steps
         return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
 

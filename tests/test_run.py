@@ -226,12 +226,12 @@ def test_implicit_step_keeps_the_thermal_kick_small(ratio, rule):
     # 1/omega_c = 3.7e-4 tau0 (a kick of 0.027 a) is kept.
     params = rs.ReducedParameters.from_omega_ratio(10, ratio, 0.5)
     rod = rs.Rod.from_reduced(params, thermal=True)
-    step = rs.thermal_step(rod, rs.twirling_state(rod), "implicit")
-    assert rule in step["rule"]
-    kick = np.sqrt(2 * step["dt"])
+    step = rs.choose_thermal_step(rod, rs.twirling_state(rod), "implicit")
+    assert rule in step.rule
+    kick = np.sqrt(2 * step.dt)
     assert kick <= 0.1 * (1 + 1e-12)
-    assert step["dt"] == pytest.approx(min(1 / params.omega_c, 0.005))
-    assert step["dt_over_limit"] > 5
+    assert step.dt == pytest.approx(min(1 / params.omega_c, 0.005))
+    assert step.dt_over_limit > 5
 
 
 def test_unknown_scheme_is_refused():

@@ -147,7 +147,7 @@ def _quadratic(rod, cov, rows):
 
 @pytest.mark.parametrize("scheme", ["implicit", pytest.param("explicit", marks=pytest.mark.slow)])
 def test_slow_observables_at_the_offered_step(getkey, scheme):
-    # Undriven clamped chain, N = 6, L_p/L = 100, at the step `thermal_step` offers
+    # Undriven clamped chain, N = 6, L_p/L = 100, at the step `choose_thermal_step` offers
     # (implicit: 1/omega_c, 15 x the explicit limit here; explicit: half the limit).
     # The end-point fluctuations live in the slowest bending mode (lambda_1 dt = 0.02
     # for the implicit step) and come out right; local bend and twist fluctuations live
@@ -160,7 +160,7 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
     n, bend = 6, 600.0
     rod = _undriven_chain(bend, 2 * bend, n_bonds=n)
     y0 = rs.straight(rod)
-    dt = rs.thermal_step(rod, y0, scheme)["dt"]
+    dt = rs.choose_thermal_step(rod, y0, scheme).dt
     exact = rs.stationary_covariance(rod, y0)
     sampled = rs.stationary_covariance(rod, y0, dt, scheme)
     n3 = 3 * rod.n_beads
