@@ -53,10 +53,6 @@ class Solution(eqx.Module):
     mean_step: Float[Array, ""]
 
 
-def _drift(t, y, rod):
-    return rod.drift(t, y)
-
-
 def _implicit_drift(t, y, args):
     rod, frame_rotation = args
     return drift_with_stiff_jacobian(t, y, rod, frame_rotation)

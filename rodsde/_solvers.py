@@ -16,8 +16,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 from diffrax._term import WrapTerm
 
-from ._rod import Rod
-from ._terms import AbstractRodDrift, RodDrift
+from ._terms import AbstractRodDrift
 
 
 __all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama"]
@@ -36,14 +35,6 @@ def _geometric_step(drift: AbstractRodDrift, noise: dfx.AbstractTerm, t0, t1, y0
     kick = noise.vf_prod(t0, y0, args, dw)
     rate = drift.rates(t0, y0, args) + drift.ito_drift(t0, y0, args)
     return drift.advance(t0, t1, y0, rate * (t1 - t0) + kick)
-
-
-def _geometric_increment(rod: Rod, t0, t1, y0, dw):
-    """`GeometricEulerMaruyama`'s step for `rod` with the Brownian increment `dw`, for
-    callers that hold a rod rather than terms (the benchmarks)."""
-    drift = RodDrift(rod)
-    rate = drift.rates(t0, y0, None) + drift.ito_drift(t0, y0, None)
-    return drift.advance(t0, t1, y0, rate * (t1 - t0) + rod.noise_to_state(y0, dw))
 
 
 _TERMS = dfx.MultiTerm[tuple[AbstractRodDrift, dfx.AbstractTerm]]
