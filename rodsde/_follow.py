@@ -188,12 +188,15 @@ def follow(
     n_chunks = max(1, round(duration / chunk_time))
     slides = _slides_along_x(rod)
     k = 3 * (rod.n_beads - 1)
-    phi = float(np.arctan2(y[k + 2], y[k + 1])) if end_azimuth is None else float(end_azimuth)
+    # Host copies for the bookkeeping: indexing a device array compiles a program.
+    host = np.asarray(y)
+    phi = float(np.arctan2(host[k + 2], host[k + 1])) if end_azimuth is None else end_azimuth
     folded, previous_means = 0, None
     for i in range(n_chunks):
         index = first_chunk + i
         start = t0 + i * chunk_time
-        offset = float(y[0]) if slides else 0.0
+        host = np.asarray(y)
+        offset = float(host[0]) if slides else 0.0
         shifted = _shift_x(rod, y, -offset) if offset else y
         if thermal:
             frame = 0.0
@@ -226,7 +229,8 @@ def follow(
         keep = np.all(np.isfinite(ys_), axis=1) & np.isfinite(ts_) & np.isfinite(azimuth)
         failed = bool(sol.result != dfx.RESULTS.successful) or not keep.all()
         # Continue the accumulated azimuth of the previous chunk.
-        azimuth = azimuth + (phi - float(np.arctan2(shifted[k + 2], shifted[k + 1])))
+        start_azimuth = np.arctan2(host[k + 2], host[k + 1])  # a shift along x keeps it
+        azimuth = azimuth + (float(phi) - float(start_azimuth))
         ys_ = np.asarray(_shift_x(rod, jnp.asarray(ys_), offset)) if offset else ys_
         if keep.any():
             # Observables on every frame (one compilation for every chunk), then the start
@@ -267,6 +271,11 @@ def follow(
                 reason = "duration"
         if not len(ts_):
             obs = None
+        if reason is None:
+            # The next chunk's start, on the device before this chunk is handed out, so
+            # that whatever the caller times or counts for it includes the transfer.
+            y, phi = jnp.asarray(ys_[-1]), float(azimuth[-1])
+            dt0 = float(sol.mean_step)
         yield Chunk(
             index=index,
             ts=ts_,
@@ -281,8 +290,6 @@ def follow(
         )
         if reason is not None:
             return
-        y, phi = jnp.asarray(ys_[-1]), float(azimuth[-1])
-        dt0 = float(sol.mean_step)
 
 
 class Trajectory(eqx.Module):

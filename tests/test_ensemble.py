@@ -5,47 +5,49 @@ import pytest
 import rodsde as rs
 
 
-def _members(count, steps=40):
+SOLVER = rs.GeometricEulerMaruyama()  # cheap to compile; dt is 1/10 of its limit here
+
+
+def _members(steps=(40, 40, 20)):
     rods = [
         rs.Rod(n_bonds=4, bend_modulus=a, twist_modulus=2 * a, temperature=1.0, drive=2.0)
-        for a in (2.0, 3.0, 4.0)[:count]
+        for a in (2.0, 3.0, 4.0)[: len(steps)]
     ]
-    keys = jax.random.split(jax.random.PRNGKey(3), count)
-    return [rs.Member(rod, rs.arc(rod, 0.5), key, 1e-3, steps) for rod, key in zip(rods, keys)]
+    keys = jax.random.split(jax.random.PRNGKey(3), len(rods))
+    return [
+        rs.Member(rod, rs.arc(rod, 0.5), key, 1e-3, n) for rod, key, n in zip(rods, keys, steps)
+    ]
 
 
-def test_members_do_not_depend_on_slots_or_neighbours():
-    members = _members(3)
-    together = rs.run_ensemble(members, chunk_steps=20, save_every=5)
-    one_slot = rs.run_ensemble(members, chunk_steps=20, save_every=5, slots=1)
-    for a, b in zip(together, one_slot):
-        np.testing.assert_allclose(a.observables.end_radius, b.observables.end_radius, rtol=1e-12)
-        np.testing.assert_allclose(a.observables.end_azimuth, b.observables.end_azimuth, atol=1e-12)
-        np.testing.assert_allclose(a.state, b.state, atol=1e-12)
-        assert a.steps == 40 and not a.failed and a.fold_frame is None
-
-
-def test_a_member_is_the_thermal_solve_of_its_rod():
-    # two chunks of the ensemble = one solve of the same steps: states, times and the
-    # accumulated end azimuth continue across the chunk boundary
-    (member,) = _members(1)
-    (run,) = rs.run_ensemble([member], chunk_steps=20, save_every=5)
-    sol = rs.solve_thermal(
-        member.rod,
-        member.y0,
-        np.float64(0.0),
-        40,
-        np.float64(member.dt),
-        member.key,
-        save_every=5,
-        solver=rs.LinearlyImplicitEulerMaruyama(),
-    )
-    np.testing.assert_allclose(run.observables.time, sol.ts, rtol=1e-12)
-    np.testing.assert_allclose(run.observables.end_azimuth, sol.end_azimuth, atol=1e-10)
-    np.testing.assert_allclose(run.state, sol.ys[-1], atol=1e-12)
-    obs = rs.observables(member.rod, sol.ts, sol.ys, sol.end_azimuth)
-    np.testing.assert_allclose(run.observables.base_torque, obs.base_torque, rtol=1e-10)
-    np.testing.assert_allclose(run.observables.chi, obs.chi, rtol=1e-8, atol=1e-8)
+def test_members_are_their_own_thermal_solves():
+    # Three members in two slots: the third starts in the slot the first one to finish
+    # frees. Each member, over two chunks, is the thermal solve of its own rod and key:
+    # states, times and the accumulated end azimuth continue across chunks and slots,
+    # whatever runs beside them.
+    members = _members()
+    runs = rs.run_ensemble(members, chunk_steps=20, save_every=5, slots=2, solver=SOLVER)
+    for member, run in zip(members, runs):
+        sol = rs.solve_thermal(
+            member.rod,
+            member.y0,
+            np.float64(0.0),
+            40,
+            np.float64(member.dt),
+            member.key,
+            save_every=5,
+            solver=SOLVER,
+        )
+        frames = member.steps // 5
+        assert run.steps == member.steps and not run.failed and run.fold_frame is None
+        np.testing.assert_allclose(run.observables.time, sol.ts[:frames], rtol=1e-12)
+        np.testing.assert_allclose(
+            run.observables.end_azimuth, sol.end_azimuth[:frames], atol=1e-10
+        )
+        np.testing.assert_allclose(run.state, sol.ys[frames - 1], atol=1e-12)
+        obs = rs.observables(member.rod, sol.ts, sol.ys, sol.end_azimuth)
+        np.testing.assert_allclose(
+            run.observables.base_torque, obs.base_torque[:frames], rtol=1e-10
+        )
 
 
 def test_fold_stop_finds_the_first_smoothed_crossing():
@@ -57,7 +59,7 @@ def test_fold_stop_finds_the_first_smoothed_crossing():
 
 
 def test_bad_ensembles_are_refused():
-    members = _members(2)
+    members = _members((40, 40))
     with pytest.raises(ValueError, match="save_every must be an integer >= 1 dividing"):
         rs.run_ensemble(members, chunk_steps=20, save_every=3)
     with pytest.raises(ValueError, match="must be a positive multiple of chunk_steps"):

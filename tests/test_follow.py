@@ -13,18 +13,28 @@ def _whirling_rod():
 
 
 def test_end_azimuth_does_not_alias_with_coarse_saves():
+    # One solve saved every t_end / 4, where the end turns by more than pi between saves,
+    # against a followed run (chunks of t_end / 4, each turning with the rod, saved
+    # every t_end / 16): the accumulated azimuths agree at the common times to the
+    # solver tolerance, and the mean whirl rate is the linear-stability chi. (Both
+    # solves have five save times, so they share one compiled program.)
     params, rod = _whirling_rod()
     gamma, chi = rs.growth_rate(rod, params.omega)
     y0 = rs.twirling_state(rod, rs.arc(rod, 0.3))
-    t_end = 4 / abs(gamma)
-    fine = rs.solve_deterministic(rod, y0, jnp.linspace(0, t_end, 41), rtol=1e-8, atol=1e-8)
-    coarse = rs.solve_deterministic(rod, y0, jnp.linspace(0, t_end, 3), rtol=1e-8, atol=1e-8)
-    # saving does not change the steps, so the accumulated angles agree to rounding
-    np.testing.assert_allclose(coarse.end_azimuth, fine.end_azimuth[::20], atol=1e-9)
-    spacing = t_end / 2
-    assert chi * spacing > np.pi  # the save interval would alias a frame-to-frame estimate
-    # the mean whirl rate over the last interval is the linear-stability chi (the kick
-    # has decayed to the leading mode by then; 1e-3 is its residual transient)
+    t_end = 6 / abs(gamma)
+    spacing = t_end / 4
+    assert chi * spacing > np.pi  # a frame-to-frame estimate would alias
+    coarse = rs.solve_deterministic(rod, y0, jnp.linspace(0, t_end, 5), rtol=1e-8, atol=1e-8)
+    fine = rs.collect(
+        rs.follow(
+            rod, y0, duration=t_end, chunk_time=spacing, saves_per_chunk=4, rtol=1e-8, atol=1e-8
+        )
+    )
+    assert fine.ts.shape == (17,)
+    # late on R is ~0.01 a, so position errors of 1e-7 a are 1e-5 rad; a lost turn is 2 pi
+    np.testing.assert_allclose(coarse.end_azimuth, fine.observables.end_azimuth[::4], atol=1e-4)
+    # the kick has decayed to the leading mode over the last interval; 1e-3 is its
+    # residual transient
     measured = (coarse.end_azimuth[-1] - coarse.end_azimuth[-2]) / spacing
     assert float(measured) == pytest.approx(chi, rel=1e-3)
     r = np.asarray(coarse.ys[:, 3 * rod.n_bonds : 3 * rod.n_beads])

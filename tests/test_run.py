@@ -2,6 +2,9 @@ import json
 import subprocess
 import sys
 
+import diffrax as dfx
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import xarray as xr
@@ -83,7 +86,8 @@ def test_resume_refuses_other_parameters(tmp_path):
 
 
 def test_failed_chunk_keeps_frames(tmp_path):
-    # max_steps too small for the second chunk: the first chunk stays in the file.
+    # The second chunk's solve fails after its first frames (faked on the real solve, so
+    # that nothing new is compiled): every frame before the failure stays in the file.
     params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.5)
     rod = rs.Rod.from_reduced(params, hydrodynamics=False)
     path = tmp_path / "f.nc"
@@ -95,7 +99,11 @@ def test_failed_chunk_keeps_frames(tmp_path):
 
     def limited(*args, **kwargs):
         calls.append(1)
-        return original(*args, **{**kwargs, "max_steps": 10_000 if len(calls) == 1 else 2})
+        sol = original(*args, **kwargs)
+        if len(calls) == 1:
+            return sol
+        failed = sol.ys.at[-1].set(jnp.nan)
+        return eqx.tree_at(lambda s: (s.ys, s.result), sol, (failed, dfx.RESULTS.max_steps_reached))
 
     run_module.solve_deterministic = limited
     try:
@@ -104,7 +112,7 @@ def test_failed_chunk_keeps_frames(tmp_path):
     finally:
         run_module.solve_deterministic = original
     ds = rs.open_results(path)
-    assert len(ds["time"]) >= 3 and float(ds["time"][2]) == pytest.approx(0.01)
+    np.testing.assert_allclose(ds["time"].values, [0.0, 0.005, 0.01, 0.015], atol=1e-12)
 
 
 def test_cli_bad_input_one_line_error(tmp_path):

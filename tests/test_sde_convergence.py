@@ -10,7 +10,15 @@ from .helpers import load_study
 study = load_study("sde_convergence")
 
 
-@pytest.mark.parametrize("scheme", study.default_schemes())
+# The linearly implicit scheme compiles its 20-JVP Jacobian once per step size (about two
+# minutes on two cores); its orders run with the slow tests, the explicit scheme's here.
+_SLOW = {"LinearlyImplicitEulerMaruyama"}
+
+
+@pytest.mark.parametrize(
+    "scheme",
+    [pytest.param(s, marks=pytest.mark.slow) if s in _SLOW else s for s in study.default_schemes()],
+)
 def test_sde_convergence_quick(tmp_path, scheme):
     result = study.run(quick=True, out=str(tmp_path), schemes=[scheme])["schemes"][scheme]
     assert (tmp_path / "sde_convergence.png").exists()
