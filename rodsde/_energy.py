@@ -33,8 +33,8 @@ class Strains(eqx.Module):
     """Material strains at the interior beads, in units 1/a.
 
     `bend` holds (Omega_1, Omega_2) as seen from the material frame of the bond on each
-    side of the bead (shape `(beads-2, 2, 2)`: bead, side, component); `twist` is
-    Omega_3 (shape `(beads-2,)`).
+    side of the vertex (shape `(vertices, 2, 2)`: vertex, side, component); `twist` is
+    Omega_3 (shape `(vertices,)`); the vertices are the N - 1 interior beads.
     """
 
     bend: Float[Array, "vertices 2 2"]

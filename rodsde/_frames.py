@@ -89,7 +89,7 @@ class AbstractFrame(eqx.Module):
 
     def reference_twist(
         self, t: Float[Array, "bonds 3"], n: Float[Array, "bonds 3"]
-    ) -> Float[Array, " bonds-1"]:
+    ) -> Float[Array, " vertices"]:
         """Twist of the reference itself between consecutive bonds (rad): the angle
         about t_k from the parallel transport of n_{k-1} to n_k."""
         transported = parallel_transport(t[:-1], t[1:], n[:-1])
@@ -162,7 +162,7 @@ def material_frames(
     return c * n + s * b, -s * n + c * b
 
 
-def curvature_binormals(t: Float[Array, "bonds 3"]) -> Float[Array, "bonds-1 3"]:
+def curvature_binormals(t: Float[Array, "bonds 3"]) -> Float[Array, "vertices 3"]:
     """Dimensionless curvature binormal at each interior bead.
 
     kappa b_i = 2 (t_{i-1} x t_i) / |t_{i-1} + t_i|, of magnitude 2 sin(phi_i / 2) with

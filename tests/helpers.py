@@ -17,6 +17,32 @@ def random_rod(n_bonds=6, base="clamped", frame=None, mobility=None, **kwargs):
     return rs.Rod(n_bonds=n_bonds, base=base, frame=frame, mobility=mobility, **kwargs)
 
 
+def undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
+    """A thermal (k_BT = 1), undriven, clamped chain: its equilibrium is Boltzmann."""
+    return rs.Rod(
+        n_bonds=n_bonds,
+        bend_modulus=bend,
+        twist_modulus=twist,
+        temperature=1.0,
+        mobility=rs.RotnePrager() if hydro else rs.FreeDraining(),
+    )
+
+
+class Interrupted(Exception):
+    """Raised by `interrupt_after` to stop a run from inside its progress callback."""
+
+
+def interrupt_after(chunk):
+    """A `simulate` progress callback that interrupts the run after chunk `chunk`
+    (counted from 0), as a crash between two chunks would."""
+
+    def progress(report):
+        if report.chunk == chunk:
+            raise Interrupted
+
+    return progress
+
+
 def random_configuration(rod, key, alpha=1.2, noise=0.08):
     """A generic bent, stretched and twisted configuration (base on the x axis)."""
     k1, k2 = jax.random.split(key)

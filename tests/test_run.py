@@ -12,15 +12,11 @@ import xarray as xr
 import rodsde as rs
 from rodsde._cli import main
 
-from .helpers import count_compiles
+from .helpers import count_compiles, interrupt_after, Interrupted
 
 
 def _thermal_rod():
     return rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
-
-
-class _Stop(Exception):
-    pass
 
 
 def test_results_file_is_self_describing(tmp_path):
@@ -45,12 +41,8 @@ def test_interrupted_thermal_run_resumes_identically(tmp_path):
     config = rs.RunConfig(t_end=0.04, chunks=4, saves_per_chunk=2, dt=1e-3, seed=7)
     whole = rs.simulate(rod, y0, config, tmp_path / "whole.nc")
 
-    def stop_after_two(report):
-        if report.chunk == 1:
-            raise _Stop
-
-    with pytest.raises(_Stop):
-        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=stop_after_two)
+    with pytest.raises(Interrupted):
+        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=interrupt_after(1))
     partial = rs.open_results(tmp_path / "part.nc")
     assert len(partial["time"]) == 4  # what was computed is kept
     resumed = rs.simulate(rod, y0, config, tmp_path / "part.nc", resume=True)
@@ -65,12 +57,8 @@ def test_interrupted_deterministic_run_resumes_identically(tmp_path):
     config = rs.RunConfig(t_end=0.02, chunks=3, saves_per_chunk=2)
     whole = rs.simulate(rod, y0, config, tmp_path / "whole.nc")
 
-    def stop(report):
-        if report.chunk == 0:
-            raise _Stop
-
-    with pytest.raises(_Stop):
-        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=stop)
+    with pytest.raises(Interrupted):
+        rs.simulate(rod, y0, config, tmp_path / "part.nc", progress=interrupt_after(0))
     resumed = rs.simulate(rod, y0, config, tmp_path / "part.nc", resume=True)
     np.testing.assert_array_equal(resumed["positions"].values, whole["positions"].values)
 

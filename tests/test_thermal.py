@@ -7,17 +7,13 @@ import pytest
 
 import rodsde as rs
 
-from .helpers import random_configuration, random_rod, schur_mobility, thermal_steps
-
-
-def _undriven_chain(bend=3.0, twist=3.0, n_bonds=4, hydro=True):
-    return rs.Rod(
-        n_bonds=n_bonds,
-        bend_modulus=bend,
-        twist_modulus=twist,
-        temperature=1.0,
-        mobility=rs.RotnePrager() if hydro else rs.FreeDraining(),
-    )
+from .helpers import (
+    random_configuration,
+    random_rod,
+    schur_mobility,
+    thermal_steps,
+    undriven_chain,
+)
 
 
 def _ensemble(rod, y0, n_steps, dt, keys, save_every, solver=None):
@@ -54,7 +50,7 @@ def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     # either scheme on the fastest twist mode (lambda dt / 2 < 2 %; explicit Euler
     # overestimates the variance, the linearly implicit scheme underestimates it).
     bend, twist = 3.0, 3.0
-    rod = _undriven_chain(bend, twist)
+    rod = undriven_chain(bend, twist)
     y0 = rs.straight(rod)
     dt, n_steps = 1e-3, 20000
     assert dt < 0.5 * rs.max_stable_step(rod, y0)
@@ -158,7 +154,7 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
     # tolerance 4 standard errors plus 2 % (scheme bias on the slow mode and the
     # nonlinearity of the factor, both O(L / L_p) = 1 %).
     n, bend = 6, 600.0
-    rod = _undriven_chain(bend, 2 * bend, n_bonds=n)
+    rod = undriven_chain(bend, 2 * bend, n_bonds=n)
     y0 = rs.straight(rod)
     dt = rs.choose_thermal_step(rod, y0, scheme).dt
     exact = rs.stationary_covariance(rod, y0)
@@ -239,7 +235,7 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
 
 def test_short_time_diffusion_matches_mobility(getkey):
     # <dr dr^T> over one step = 2 k_BT mu_eff dt (plus O(dt^2) drift).
-    rod = _undriven_chain(n_bonds=5)
+    rod = undriven_chain(n_bonds=5)
     y0 = rs.arc(rod, 0.5)
     dt = 1e-6
     keys = jax.random.split(getkey(), 4000)
@@ -326,7 +322,7 @@ def test_brownian_path_keyed_on_step(getkey):
 
 
 def test_chunks_continue_the_same_realisation(getkey):
-    rod = _undriven_chain(n_bonds=4)
+    rod = undriven_chain(n_bonds=4)
     y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
     whole = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 200, dt, key, save_every=100)
     first = rs.solve_thermal(rod, y0, jnp.asarray(0.0), 100, dt, key, save_every=100)
@@ -335,7 +331,7 @@ def test_chunks_continue_the_same_realisation(getkey):
 
 
 def test_given_brownian_path(getkey):
-    rod = _undriven_chain(n_bonds=4)
+    rod = undriven_chain(n_bonds=4)
     y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
     t0 = jnp.asarray(0.0)
     default = rs.solve_thermal(rod, y0, t0, 20, dt, key, save_every=20)
@@ -356,7 +352,7 @@ def test_given_brownian_path(getkey):
 
 
 def test_ensembles_batch_over_keys_and_parameters(getkey):
-    rod = _undriven_chain(n_bonds=4)
+    rod = undriven_chain(n_bonds=4)
     y0, dt = rs.arc(rod, 0.3), jnp.asarray(1e-3)
     keys = jax.random.split(getkey(), 3)
     ys = _ensemble(rod, y0, 50, dt, keys, save_every=50)
@@ -384,7 +380,7 @@ def test_ensembles_batch_over_keys_and_parameters(getkey):
 
 
 def test_unstable_step_is_refused(tmp_path):
-    rod = _undriven_chain(n_bonds=4)
+    rod = undriven_chain(n_bonds=4)
     y0 = rs.straight(rod)
     limit = rs.max_stable_step(rod, y0)
     with pytest.raises(ValueError, match="largest stable step is"):
