@@ -18,6 +18,7 @@ from ._analysis import (
 )
 from ._base import (
     AbstractBase as AbstractBase,
+    AbstractHeldBase as AbstractHeldBase,
     AxialBase as AxialBase,
     ClampedBase as ClampedBase,
     FreeBase as FreeBase,

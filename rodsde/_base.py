@@ -18,7 +18,7 @@ from jaxtyping import Array, Float
 from ._mobility import AbstractMobility
 
 
-__all__ = ["AbstractBase", "ClampedBase", "AxialBase", "FreeBase"]
+__all__ = ["AbstractBase", "AbstractHeldBase", "ClampedBase", "AxialBase", "FreeBase"]
 
 _BASE_BEADS = (0, 1)
 
@@ -141,42 +141,36 @@ def _held_divergence(mobility, positions, held):
     return (-held_div - b1 - b2 - b3) * free
 
 
-class ClampedBase(AbstractBase):
+class AbstractHeldBase(AbstractBase):
+    """A base held by virtual forces on the coordinates `held`: the constrained mobility
+    is the Schur complement on the free coordinates, and its divergence is the Ito
+    drift."""
+
+    def effective_mobility(self, mobility, positions):
+        return _held_mobility(mobility, positions, self.held)
+
+    def velocities(self, mobility, positions, force):
+        return _held_velocities(mobility, positions, force, self.held)
+
+    def noise_factor(self, mobility, positions):
+        return _held_noise_factor(mobility, positions, self.held)
+
+    def ito_drift(self, mobility, positions, temperature):
+        return temperature * _held_divergence(mobility, positions, self.held)
+
+
+class ClampedBase(AbstractHeldBase):
     """Beads 1 and 2 held fixed, all of x, y and z."""
 
     name: ClassVar[str] = "clamped"
     held: ClassVar[tuple[int, ...]] = (0, 1, 2, 3, 4, 5)
 
-    def effective_mobility(self, mobility, positions):
-        return _held_mobility(mobility, positions, self.held)
 
-    def velocities(self, mobility, positions, force):
-        return _held_velocities(mobility, positions, force, self.held)
-
-    def noise_factor(self, mobility, positions):
-        return _held_noise_factor(mobility, positions, self.held)
-
-    def ito_drift(self, mobility, positions, temperature):
-        return temperature * _held_divergence(mobility, positions, self.held)
-
-
-class AxialBase(AbstractBase):
+class AxialBase(AbstractHeldBase):
     """Beads 1 and 2 held on the x axis, free to slide along it (y and z held)."""
 
     name: ClassVar[str] = "axial"
     held: ClassVar[tuple[int, ...]] = (1, 2, 4, 5)
-
-    def effective_mobility(self, mobility, positions):
-        return _held_mobility(mobility, positions, self.held)
-
-    def velocities(self, mobility, positions, force):
-        return _held_velocities(mobility, positions, force, self.held)
-
-    def noise_factor(self, mobility, positions):
-        return _held_noise_factor(mobility, positions, self.held)
-
-    def ito_drift(self, mobility, positions, temperature):
-        return temperature * _held_divergence(mobility, positions, self.held)
 
 
 class FreeBase(AbstractBase):
