@@ -13,11 +13,11 @@ leading eigenvalue of the linearised dynamics (`rodsde.growth_rate`).
 Writes fig1_time_evolution.png, .nc (the results file) and .json (summary) to --out.
 """
 
-import argparse
 import json
 import os
 import time
 
+import _common
 import numpy as np
 
 import rodsde as rs
@@ -66,16 +66,13 @@ def run(quick: bool, out: str) -> dict:
         state=rs.classify(float(ds["extension"].values[-1]), float(radius[-1])),
         wall_time_s=wall,
     )
-    rs.save_json(os.path.join(out, "fig1_time_evolution.json"), summary)
-    rs.plot_run(ds, os.path.join(out, "fig1_time_evolution.png"), omega_c=params.omega_c)
-    return summary
+    return _common.finish(
+        out, "fig1_time_evolution", summary, lambda _, p: rs.plot_run(ds, p, omega_c=params.omega_c)
+    )
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
-    args = parser.parse_args(argv)
+    args = _common.parser(__doc__).parse_args(argv)
     summary = run(args.quick, args.out)
     print(json.dumps(summary, indent=2))
 

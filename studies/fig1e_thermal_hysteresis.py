@@ -18,19 +18,13 @@ by side (`rodsde.run_ensemble`).
 Writes fig1e_thermal_hysteresis.png and .json to --out.
 """
 
-import argparse
 import dataclasses
 import json
-import os
 import time
 
+import _common
 import jax
-import matplotlib
 import numpy as np
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 
 import rodsde as rs
 
@@ -265,16 +259,12 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         ),
         wall_time_runs_s=wall_runs,
     )
-    result["wall_time_s"] = time.perf_counter() - wall
-    os.makedirs(out, exist_ok=True)
-    rs.save_json(os.path.join(out, "fig1e_thermal_hysteresis.json"), result)
-    plot(result, os.path.join(out, "fig1e_thermal_hysteresis.png"))
-    return result
+    return _common.finish(out, "fig1e_thermal_hysteresis", result, plot, wall)
 
 
 def plot(result: dict, path: str):
     """(e-1) chi, (e-2) M and M/(N omega/mu_r) against omega/omega_c, up and down."""
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.6), constrained_layout=True)
+    fig, axes = _common.pyplot().subplots(1, 3, figsize=(11, 3.6), constrained_layout=True)
     b = result["branches"]
     style = dict(
         up=dict(marker="o", ls="-", label=r"$\omega$ up (from twirling)"),
@@ -308,17 +298,14 @@ def plot(result: dict, path: str):
         title=f"N = {c['n_bonds']}, $L_p/L$ = {c['persistence_ratio']:g}",
         title_fontsize=8,
     )
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _common.save(fig, path)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser = _common.parser(__doc__)
     parser.add_argument(
         "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
     )
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
     args = parser.parse_args(argv)
     protocol = "paper" if args.paper_protocol else ("quick" if args.quick else "default")
     result = run(args.quick, args.out, protocol)

@@ -16,20 +16,14 @@ the next job. Reduced units: lengths a, times tau0, frequencies 1/tau0, torques 
 Writes fig1f_transition_frequency.png and .json to --out.
 """
 
-import argparse
 import dataclasses
 import json
 import math
-import os
 import time
 
+import _common
 import jax
-import matplotlib
 import numpy as np
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 
 import rodsde as rs
 
@@ -372,12 +366,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         jobs=jobs,
         wall_time_runs_s=wall_runs,
     )
-    result["wall_time_s"] = time.perf_counter() - wall
-    result = compact(result)
-    os.makedirs(out, exist_ok=True)
-    rs.save_json(os.path.join(out, "fig1f_transition_frequency.json"), result)
-    plot(result, os.path.join(out, "fig1f_transition_frequency.png"))
-    return result
+    return _common.finish(out, "fig1f_transition_frequency", compact(result), plot, wall)
 
 
 def washed_out(row: dict) -> bool:
@@ -392,7 +381,7 @@ def plot(result: dict, path: str):
     the end of the ramp for seeds that never folded. (f-2), (f-3) chi(t), smoothed, and
     omega(t)/omega_c at `series_ratio`, one seed per hold (chi averaged over an eighth of a
     hold); dotted lines mark the fold."""
-    fig = plt.figure(figsize=(10, 4.2), constrained_layout=True)
+    fig = _common.pyplot().figure(figsize=(10, 4.2), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=[1.1, 1])
     ax = fig.add_subplot(grid[:, 0])
     stats = result["statistics"]
@@ -472,8 +461,7 @@ def plot(result: dict, path: str):
     )
     ax_om.set(xlabel=r"$t$ ($\tau_0$)", ylabel=r"$\omega/\omega_c$")
     ax_chi.legend(fontsize=7)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _common.save(fig, path)
 
 
 def shown_series(result: dict) -> list[int]:
@@ -505,8 +493,7 @@ def compact(result: dict, every: int = 20, every_shown: int = 2, digits: int = 5
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser = _common.parser(__doc__)
     parser.add_argument(
         "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
     )
@@ -517,7 +504,6 @@ def main(argv=None):
         help="largest thermal displacement of a bead per step (a); smaller steps where "
         "needed, e.g. 0.1 (off by default: the documented run uses dt = 0.8/omega_c)",
     )
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
     args = parser.parse_args(argv)
     if args.max_kick < 0 or not math.isfinite(args.max_kick):
         parser.error(f"--max-kick must be finite and >= 0, got {args.max_kick}")

@@ -25,12 +25,11 @@ times are counted in units of 1 / chi_c (the whirl frequency at onset).
 Writes fig1g_stability_diagram.png and .json to --out.
 """
 
-import argparse
 import concurrent.futures as cf
 import multiprocessing
-import os
 import time
 
+import _common
 import numpy as np
 
 
@@ -182,21 +181,13 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         workers=workers,
         wall_seconds=wall,
     )
-    os.makedirs(out, exist_ok=True)
-    rs.save_json(os.path.join(out, "fig1g_stability_diagram.json"), summary)
-    _plot(summary, os.path.join(out, "fig1g_stability_diagram.png"))
-    return summary
+    return _common.finish(out, "fig1g_stability_diagram", summary, _plot)
 
 
 def _plot(summary, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ratios = np.array(summary["omega_ratios"])
     alphas = np.array(summary["alphas"])
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    fig, ax = _common.pyplot().subplots(figsize=(5.5, 4.2))
     style = {
         "twirling": dict(marker="s", mfc="white", mec="C0"),
         "overwhirling": dict(marker="o", mfc="C3", mec="C3"),
@@ -222,19 +213,13 @@ def _plot(summary, path):
     ax.set_title(f"N = {summary['n_bonds']}, T = 0")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    _common.save(fig, path, dpi=150)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small grid for the tests")
+def main(argv=None):
+    parser = _common.parser(__doc__)
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    parser.add_argument(
-        "--out",
-        default=os.path.join(os.path.dirname(__file__), "..", "docs", "studies", "data"),
-    )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     summary = run(args.quick, args.out, args.workers)
     print(
         f"separatrix end at omega/omega_c = {summary['separatrix_end']:.4f} "

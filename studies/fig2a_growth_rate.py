@@ -13,18 +13,12 @@ stiffness only sets the time scale, so Gamma/chi against eps is the same for eve
 Writes fig2a_growth_rate.png and .json to --out.
 """
 
-import argparse
-import os
 import time
 
+import _common
 import equinox as eqx
 import jax.numpy as jnp
-import matplotlib
 import numpy as np
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 
 import rodsde as rs
 
@@ -84,13 +78,13 @@ def run(quick: bool, out: str) -> dict:
                 runs=runs,
             )
         )
-    wall = time.perf_counter() - wall
-    os.makedirs(out, exist_ok=True)
-    result = dict(rods=results, wall_time_s=wall)
-    rs.save_json(os.path.join(out, "fig2a_growth_rate.json"), result)
-    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    return _common.finish(out, "fig2a_growth_rate", dict(rods=results), plot, wall)
+
+
+def plot(result: dict, path: str):
+    fig, ax = _common.pyplot().subplots(figsize=(5.5, 4), constrained_layout=True)
     markers = iter("osD^v")
-    for r in results:
+    for r in result["rods"]:
         label = f"N = {r['n_bonds']}, $L_p/L$ = {r['persistence_ratio']:g}"
         (line,) = ax.plot(r["curve_eps"], r["curve_gamma_over_chi"], "-", lw=1)
         ax.plot(
@@ -105,15 +99,11 @@ def run(quick: bool, out: str) -> dict:
     ax.legend(
         title="nonlinear runs (symbols), linear stability (lines)", fontsize=8, title_fontsize=8
     )
-    fig.savefig(os.path.join(out, "fig2a_growth_rate.png"), dpi=130)
-    return result
+    _common.save(fig, path)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
-    args = parser.parse_args(argv)
+    args = _common.parser(__doc__).parse_args(argv)
     run(args.quick, args.out)
 
 

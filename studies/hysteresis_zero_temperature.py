@@ -24,10 +24,9 @@ amplitude as it would for a supercritical bifurcation.
 Writes hysteresis_zero_temperature.png and .json to --out.
 """
 
-import argparse
-import os
 import time
 
+import _common
 import numpy as np
 
 import rodsde as rs
@@ -152,19 +151,11 @@ def run(quick: bool, out: str) -> dict:
         ),
         wall_seconds=wall,
     )
-    os.makedirs(out, exist_ok=True)
-    rs.save_json(os.path.join(out, "hysteresis_zero_temperature.json"), summary)
-    _plot(summary, os.path.join(out, "hysteresis_zero_temperature.png"))
-    return summary
+    return _common.finish(out, "hysteresis_zero_temperature", summary, _plot)
 
 
 def _plot(s, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    fig, axes = _common.pyplot().subplots(1, 3, figsize=(12, 3.6))
     for key, ax, label in (
         ("chi", axes[0], r"$\chi$ (rad/$\tau_0$)"),
         ("torque", axes[1], r"$M$ ($k_BT$)"),
@@ -191,18 +182,11 @@ def _plot(s, path):
     ax.legend(fontsize=8)
     fig.suptitle(f"T = 0, N = {s['n_bonds']}, hold {s['hold_tau0']:.3g} $\\tau_0$ per level")
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    _common.save(fig, path, dpi=150)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N = 10, few levels (tests)")
-    parser.add_argument(
-        "--out",
-        default=os.path.join(os.path.dirname(__file__), "..", "docs", "studies", "data"),
-    )
-    args = parser.parse_args()
+def main(argv=None):
+    args = _common.parser(__doc__).parse_args(argv)
     s = run(args.quick, args.out)
     print(
         f"up sweep leaves twirling at {s['up_jump_ratio']}, down sweep overwhirls down to "

@@ -11,15 +11,9 @@ filament, so the ratio should approach 1 as N = L/a grows.
 Writes omega_c_convergence.png and .json to --out.
 """
 
-import argparse
-import os
 import time
 
-import matplotlib
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+import _common
 
 import rodsde as rs
 
@@ -44,11 +38,12 @@ def run(quick: bool, out: str) -> dict:
                 )
             )
             print(rows[-1], flush=True)
-    wall = time.perf_counter() - wall
-    os.makedirs(out, exist_ok=True)
-    result = dict(rows=rows, wall_time_s=wall)
-    rs.save_json(os.path.join(out, "omega_c_convergence.json"), result)
-    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    return _common.finish(out, "omega_c_convergence", dict(rows=rows), plot, wall)
+
+
+def plot(result: dict, path: str):
+    rows = result["rows"]
+    fig, ax = _common.pyplot().subplots(figsize=(5.5, 4), constrained_layout=True)
     for hydro, style in ((True, "o-"), (False, "s--")):
         sel = [r for r in rows if r["hydrodynamics"] == hydro]
         ax.plot(
@@ -60,15 +55,11 @@ def run(quick: bool, out: str) -> dict:
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set(xlabel="N = L / a", ylabel=r"$\omega_c / (8.9\, \mu_r A / L^2)$", xscale="log")
     ax.legend()
-    fig.savefig(os.path.join(out, "omega_c_convergence.png"), dpi=130)
-    return result
+    _common.save(fig, path)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
-    args = parser.parse_args(argv)
+    args = _common.parser(__doc__).parse_args(argv)
     run(args.quick, args.out)
 
 

@@ -27,23 +27,16 @@ RodNoise(rod, path))`) can be measured (`convergence`); `--schemes` names `rodsd
 classes, constructed with no arguments. Writes sde_convergence.png and .json to --out.
 """
 
-import argparse
-import json
-import os
 import time
 from collections.abc import Callable, Sequence
 
+import _common
 import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import matplotlib
 import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 
 import rodsde as rs
 
@@ -290,11 +283,7 @@ def run(quick: bool, out: str, schemes: Sequence[str] | None = None) -> dict:
         wall_time_s=wall,
         quick=quick,
     )
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "sde_convergence.json"), "w") as f:
-        json.dump(result, f, indent=2)
-    _plot(result, os.path.join(out, "sde_convergence.png"))
-    return result
+    return _common.finish(out, "sde_convergence", result, _plot)
 
 
 def _series(ax, dts, entry, label, marker, **kwargs):
@@ -343,7 +332,9 @@ def _guide(ax, dts, reference, slope, style):
 
 
 def _plot(result, path):
-    fig, (strong, weak) = plt.subplots(1, 2, figsize=(10, 5.8), constrained_layout=True)
+    fig, (strong, weak) = _common.pyplot().subplots(
+        1, 2, figsize=(10, 5.8), constrained_layout=True
+    )
     markers = iter("osD^v<>ph*")
     for name, res in result["schemes"].items():
         for part, unit in (("positions", "a"), ("twists", "rad")):
@@ -380,14 +371,11 @@ def _plot(result, path):
         )
     strong.set(ylabel=r"$(E|y_h(T) - y_{ref}(T)|^2)^{1/2}$", title="strong error")
     weak.set(ylabel=r"$|E f(y_h(T)) - E f(y_{ref}(T))|$", title="weak error, same paths")
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _common.save(fig, path)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
+    parser = _common.parser(__doc__)
     parser.add_argument(
         "--schemes",
         nargs="+",

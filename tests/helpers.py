@@ -1,6 +1,7 @@
 import contextlib
 import importlib.util
 import pathlib
+import sys
 
 import equinox as eqx
 import jax
@@ -68,7 +69,10 @@ STUDIES = pathlib.Path(__file__).resolve().parent.parent / "studies"
 
 
 def load_study(name):
-    """The study script `studies/<name>.py` as a module."""
+    """The study script `studies/<name>.py` as a module (with `studies/` on `sys.path`,
+    as when it runs as a script, for its shared `_common`)."""
+    if str(STUDIES) not in sys.path:
+        sys.path.insert(0, str(STUDIES))
     spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
