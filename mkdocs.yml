@@ -85,6 +85,7 @@ nav:
       - Solvers: api/solvers.md
       - Observables: api/observables.md
       - Following runs: api/runs.md
+      - Steady states and propulsion: api/steady.md
       - States and reductions: api/analysis.md
       - Results files and runs: api/io.md
       - Linear stability: api/stability.md

@@ -30,6 +30,13 @@ from ._drive import (
     step_ramp as step_ramp,
     StepDrive as StepDrive,
 )
+from ._efficiency import (
+    efficiency as efficiency,
+    efficiency_fit as efficiency_fit,
+    EfficiencyFit as EfficiencyFit,
+    force_response as force_response,
+    ForceResponse as ForceResponse,
+)
 from ._energy import (
     elastic_energy as elastic_energy,
     ElasticEnergy as ElasticEnergy,
@@ -135,6 +142,13 @@ from ._statistics import (
     blocking_curve as blocking_curve,
     mser_truncation as mser_truncation,
     steady_state_average as steady_state_average,
+)
+from ._steady import (
+    continue_branch as continue_branch,
+    run_until_folded as run_until_folded,
+    steady_point as steady_point,
+    SteadyRun as SteadyRun,
+    sweep as sweep,
 )
 from ._terms import (
     AbstractRodDrift as AbstractRodDrift,
