@@ -90,6 +90,11 @@ from ._observables import (
 )
 from ._plot import plot_run as plot_run
 from ._provenance import provenance as provenance, save_json as save_json
+from ._ramp import (
+    ramp_levels as ramp_levels,
+    ramp_transition as ramp_transition,
+    transition_statistics as transition_statistics,
+)
 from ._rod import Rod as Rod
 from ._run import (
     choose_thermal_step as choose_thermal_step,

@@ -221,34 +221,9 @@ def run_jobs(config: Config, progress=print) -> list[dict]:
 
 
 def summarise(run: rs.MemberRun, job: Job, dt: float, omega_c: float, n: int, stop) -> dict:
-    """omega*, the per-level steady means and the time series of one job.
-
-    Per level: means over the second half of the hold of extension, R/L, chi (rate of
-    the accumulated end azimuth, rad/tau0) and M (k_BT). omega*/omega_c is the level of
-    the first fold (None if the ramp ended unfolded); `unfolded_after` is the fraction
-    of frames after the fold whose smoothed extension is back above
-    `rodsde.FOLD_EXTENSION` (switching back).
-    """
-    obs = run.observables
-    t, omega, ext = obs.time, obs.omega, obs.extension
-    hold = job.hold_steps * dt
-    level = np.floor(t / hold + 1e-9).astype(int)
-    levels = []
-    for k in np.unique(level):
-        sel = (level == k) & (t - k * hold > 0.5 * hold)
-        if sel.sum() < 2:
-            continue
-        levels.append(
-            dict(
-                omega_ratio=float(omega[sel][0] / omega_c),
-                extension=float(ext[sel].mean()),
-                end_radius_over_length=float(obs.end_radius[sel].mean() / n),
-                chi=float(obs.chi[sel].mean()),
-                base_torque=float(obs.base_torque[sel].mean()),
-            )
-        )
-    fold = stop.fold_frame(ext)
-    smooth = rs.running_mean(ext, stop.window)
+    """omega* (`rodsde.ramp_transition`), the per-level steady means
+    (`rodsde.ramp_levels`) and the time series of one job."""
+    obs, hold = run.observables, job.hold_steps * dt
     return dict(
         persistence_ratio=job.persistence_ratio,
         seed=job.seed,
@@ -258,51 +233,31 @@ def summarise(run: rs.MemberRun, job: Job, dt: float, omega_c: float, n: int, st
         dt=dt,
         omega_c=omega_c,
         failed=run.failed,
-        omega_star_ratio=None if fold is None else float(omega[fold] / omega_c),
-        # folded during the first level: omega* is at or below the start of the ramp
-        folded_at_start=fold is not None and bool(t[fold] < hold),
-        fold_time=None if fold is None else float(t[fold]),
-        unfolded_after=None if fold is None else float(np.mean(smooth[fold:] > rs.FOLD_EXTENSION)),
-        levels=levels,
+        **rs.ramp_transition(obs, hold, omega_c, stop),
+        levels=rs.ramp_levels(obs, hold, omega_c, n),
         series=dict(
-            t=t.tolist(),
-            omega_ratio=(omega / omega_c).tolist(),
+            t=obs.time.tolist(),
+            omega_ratio=(obs.omega / omega_c).tolist(),
             chi=obs.chi.tolist(),
-            extension=ext.tolist(),
+            extension=obs.extension.tolist(),
         ),
     )
 
 
 def statistics(jobs: list[dict]) -> list[dict]:
-    """omega*/omega_c per (L_p/L, hold): mean, sample standard deviation, standard error
-    over the folded seeds, how many seeds never folded (`censored`) and how many folded
-    during the first level (`folded_at_start`)."""
+    """omega*/omega_c per (L_p/L, hold) over the seeds (`rodsde.transition_statistics`)."""
     groups = {}
     for j in jobs:
         groups.setdefault((j["persistence_ratio"], j["hold_steps"]), []).append(j)
-    rows = []
-    for (ratio, hold), js in sorted(groups.items()):
-        w = np.array([j["omega_star_ratio"] for j in js if j["omega_star_ratio"] is not None])
-        rows.append(
-            dict(
-                persistence_ratio=ratio,
-                hold_steps=hold,
-                hold_time=js[0]["hold_time"],
-                seeds=len(js),
-                censored=len(js) - len(w),
-                folded_at_start=sum(bool(j["folded_at_start"]) for j in js),
-                omega_star_ratio_mean=float(w.mean()) if len(w) else None,
-                omega_star_ratio_std=float(w.std(ddof=1)) if len(w) > 1 else None,
-                omega_star_ratio_sem=float(w.std(ddof=1) / np.sqrt(len(w))) if len(w) > 1 else None,
-                omega_star_ratio_values=w.tolist(),
-                unfolded_after_mean=float(
-                    np.mean([j["unfolded_after"] for j in js if j["unfolded_after"] is not None])
-                )
-                if len(w)
-                else None,
-            )
+    return [
+        dict(
+            persistence_ratio=ratio,
+            hold_steps=hold,
+            hold_time=js[0]["hold_time"],
+            **rs.transition_statistics(js),
         )
-    return rows
+        for (ratio, hold), js in sorted(groups.items())
+    ]
 
 
 def step_limits(config: Config) -> dict:
@@ -412,21 +367,10 @@ def plot(result: dict, path: str):
         ends = [j["start_ratio"] + result["step_ratio"] * (levels - 1) for j in jobs]
         ends = [e for e, j in zip(ends, jobs) if j["omega_star_ratio"] is None]
         n = len(jobs)
-        ax.plot(
-            [x] * len(folds),
-            folds,
-            "v",
-            color="0.4",
-            mfc="none",
-            label=f"$L_p/L$ = {x:g}: fold, unfolded again ({len(folds)} of {n} seeds)",
-        )
-        ax.plot(
-            [x] * len(ends),
-            ends,
-            "^",
-            color="0.4",
-            label=f"$L_p/L$ = {x:g}: no fold up to here ({len(ends)} of {n})",
-        )
+        label = f"$L_p/L$ = {x:g}: fold, unfolded again ({len(folds)} of {n} seeds)"
+        ax.plot([x] * len(folds), folds, "v", color="0.4", mfc="none", label=label)
+        label = f"$L_p/L$ = {x:g}: no fold up to here ({len(ends)} of {n})"
+        ax.plot([x] * len(ends), ends, "^", color="0.4", label=label)
     ax.axhline(1.0, color="k", lw=0.8, ls=":", label=r"eq. (6)")
     ax.axhline(
         result["model_omega_c_ratio"], color="k", lw=0.8, ls="--", label=r"bead model, $T = 0$"
