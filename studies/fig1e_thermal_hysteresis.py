@@ -57,16 +57,7 @@ def preset(name: str) -> Config:
     if name == "quick":
         # N = 10: omega_c of the bead model is 1.09 x eq. (6), and the slow bending
         # time 1/chi_c is 63/omega_c, six times shorter than at N = 30.
-        return Config(
-            n_bonds=10,
-            persistence_ratio=1e3,
-            up=(0.9, 1.1, 1.3, 1.5),
-            down=(1.3, 1.1, 0.9, 0.7),
-            hold_steps=600,
-            chunk_steps=200,
-            save_every=5,
-            seeds=2,
-        )
+        return Config(10, 1e3, (0.9, 1.1, 1.3, 1.5), (1.3, 1.1, 0.9, 0.7), 600, 200, 5, 2)
     levels_up = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
     levels_down = (1.2, 1.1, 1.0, 0.9, 0.85, 0.8, 0.75, 0.7, 0.65)
     if name == "default":
@@ -159,28 +150,19 @@ def loop(config: Config, data: dict, rows: list[dict], window: int = 20) -> dict
         t = run.observables.time
         smooth = rs.running_mean(run.observables.extension, window)
         fold = rs.first_crossing(smooth, rs.FOLD_EXTENSION)
-        later = (
-            None
-            if fold is None
-            else rs.first_crossing(smooth[fold:], rs.FOLD_EXTENSION, below=False)
-        )
+        later = None
+        if fold is not None:
+            later = rs.first_crossing(smooth[fold:], rs.FOLD_EXTENSION, below=False)
         unfold = None if later is None else fold + later
 
         def level(i):
             return None if i is None else float(levels[min(int(t[i] // hold), len(levels) - 1)])
 
         fold_level, unfold_level = level(fold), level(unfold)
+        branch = None if fold is None else ("up" if t[fold] < len(config.up) * hold else "down")
+        width = None if None in (fold_level, unfold_level) else fold_level - unfold_level
         seeds.append(
-            dict(
-                fold_level=fold_level,
-                fold_branch=None
-                if fold is None
-                else ("up" if t[fold] < len(config.up) * hold else "down"),
-                unfold_level=unfold_level,
-                width=None
-                if fold_level is None or unfold_level is None
-                else fold_level - unfold_level,
-            )
+            dict(fold_level=fold_level, fold_branch=branch, unfold_level=unfold_level, width=width)
         )
 
     def states(branch):
