@@ -16,20 +16,14 @@ the next job. Reduced units: lengths a, times tau0, frequencies 1/tau0, torques 
 Writes fig1f_transition_frequency.png and .json to --out.
 """
 
-import argparse
 import dataclasses
 import json
 import math
-import os
 import time
 
+import _common
 import jax
-import matplotlib
 import numpy as np
-
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 
 import rodsde as rs
 
@@ -227,34 +221,9 @@ def run_jobs(config: Config, progress=print) -> list[dict]:
 
 
 def summarise(run: rs.MemberRun, job: Job, dt: float, omega_c: float, n: int, stop) -> dict:
-    """omega*, the per-level steady means and the time series of one job.
-
-    Per level: means over the second half of the hold of extension, R/L, chi (rate of
-    the accumulated end azimuth, rad/tau0) and M (k_BT). omega*/omega_c is the level of
-    the first fold (None if the ramp ended unfolded); `unfolded_after` is the fraction
-    of frames after the fold whose smoothed extension is back above
-    `rodsde.FOLD_EXTENSION` (switching back).
-    """
-    obs = run.observables
-    t, omega, ext = obs.time, obs.omega, obs.extension
-    hold = job.hold_steps * dt
-    level = np.floor(t / hold + 1e-9).astype(int)
-    levels = []
-    for k in np.unique(level):
-        sel = (level == k) & (t - k * hold > 0.5 * hold)
-        if sel.sum() < 2:
-            continue
-        levels.append(
-            dict(
-                omega_ratio=float(omega[sel][0] / omega_c),
-                extension=float(ext[sel].mean()),
-                end_radius_over_length=float(obs.end_radius[sel].mean() / n),
-                chi=float(obs.chi[sel].mean()),
-                base_torque=float(obs.base_torque[sel].mean()),
-            )
-        )
-    fold = stop.fold_frame(ext)
-    smooth = rs.running_mean(ext, stop.window)
+    """omega* (`rodsde.ramp_transition`), the per-level steady means
+    (`rodsde.ramp_levels`) and the time series of one job."""
+    obs, hold = run.observables, job.hold_steps * dt
     return dict(
         persistence_ratio=job.persistence_ratio,
         seed=job.seed,
@@ -264,51 +233,31 @@ def summarise(run: rs.MemberRun, job: Job, dt: float, omega_c: float, n: int, st
         dt=dt,
         omega_c=omega_c,
         failed=run.failed,
-        omega_star_ratio=None if fold is None else float(omega[fold] / omega_c),
-        # folded during the first level: omega* is at or below the start of the ramp
-        folded_at_start=fold is not None and bool(t[fold] < hold),
-        fold_time=None if fold is None else float(t[fold]),
-        unfolded_after=None if fold is None else float(np.mean(smooth[fold:] > rs.FOLD_EXTENSION)),
-        levels=levels,
+        **rs.ramp_transition(obs, hold, omega_c, stop),
+        levels=rs.ramp_levels(obs, hold, omega_c, n),
         series=dict(
-            t=t.tolist(),
-            omega_ratio=(omega / omega_c).tolist(),
+            t=obs.time.tolist(),
+            omega_ratio=(obs.omega / omega_c).tolist(),
             chi=obs.chi.tolist(),
-            extension=ext.tolist(),
+            extension=obs.extension.tolist(),
         ),
     )
 
 
 def statistics(jobs: list[dict]) -> list[dict]:
-    """omega*/omega_c per (L_p/L, hold): mean, sample standard deviation, standard error
-    over the folded seeds, how many seeds never folded (`censored`) and how many folded
-    during the first level (`folded_at_start`)."""
+    """omega*/omega_c per (L_p/L, hold) over the seeds (`rodsde.transition_statistics`)."""
     groups = {}
     for j in jobs:
         groups.setdefault((j["persistence_ratio"], j["hold_steps"]), []).append(j)
-    rows = []
-    for (ratio, hold), js in sorted(groups.items()):
-        w = np.array([j["omega_star_ratio"] for j in js if j["omega_star_ratio"] is not None])
-        rows.append(
-            dict(
-                persistence_ratio=ratio,
-                hold_steps=hold,
-                hold_time=js[0]["hold_time"],
-                seeds=len(js),
-                censored=len(js) - len(w),
-                folded_at_start=sum(bool(j["folded_at_start"]) for j in js),
-                omega_star_ratio_mean=float(w.mean()) if len(w) else None,
-                omega_star_ratio_std=float(w.std(ddof=1)) if len(w) > 1 else None,
-                omega_star_ratio_sem=float(w.std(ddof=1) / np.sqrt(len(w))) if len(w) > 1 else None,
-                omega_star_ratio_values=w.tolist(),
-                unfolded_after_mean=float(
-                    np.mean([j["unfolded_after"] for j in js if j["unfolded_after"] is not None])
-                )
-                if len(w)
-                else None,
-            )
+    return [
+        dict(
+            persistence_ratio=ratio,
+            hold_steps=hold,
+            hold_time=js[0]["hold_time"],
+            **rs.transition_statistics(js),
         )
-    return rows
+        for (ratio, hold), js in sorted(groups.items())
+    ]
 
 
 def step_limits(config: Config) -> dict:
@@ -372,12 +321,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         jobs=jobs,
         wall_time_runs_s=wall_runs,
     )
-    result["wall_time_s"] = time.perf_counter() - wall
-    result = compact(result)
-    os.makedirs(out, exist_ok=True)
-    rs.save_json(os.path.join(out, "fig1f_transition_frequency.json"), result)
-    plot(result, os.path.join(out, "fig1f_transition_frequency.png"))
-    return result
+    return _common.finish(out, "fig1f_transition_frequency", compact(result), plot, wall)
 
 
 def washed_out(row: dict) -> bool:
@@ -392,7 +336,7 @@ def plot(result: dict, path: str):
     the end of the ramp for seeds that never folded. (f-2), (f-3) chi(t), smoothed, and
     omega(t)/omega_c at `series_ratio`, one seed per hold (chi averaged over an eighth of a
     hold); dotted lines mark the fold."""
-    fig = plt.figure(figsize=(10, 4.2), constrained_layout=True)
+    fig = _common.pyplot().figure(figsize=(10, 4.2), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=[1.1, 1])
     ax = fig.add_subplot(grid[:, 0])
     stats = result["statistics"]
@@ -423,21 +367,10 @@ def plot(result: dict, path: str):
         ends = [j["start_ratio"] + result["step_ratio"] * (levels - 1) for j in jobs]
         ends = [e for e, j in zip(ends, jobs) if j["omega_star_ratio"] is None]
         n = len(jobs)
-        ax.plot(
-            [x] * len(folds),
-            folds,
-            "v",
-            color="0.4",
-            mfc="none",
-            label=f"$L_p/L$ = {x:g}: fold, unfolded again ({len(folds)} of {n} seeds)",
-        )
-        ax.plot(
-            [x] * len(ends),
-            ends,
-            "^",
-            color="0.4",
-            label=f"$L_p/L$ = {x:g}: no fold up to here ({len(ends)} of {n})",
-        )
+        label = f"$L_p/L$ = {x:g}: fold, unfolded again ({len(folds)} of {n} seeds)"
+        ax.plot([x] * len(folds), folds, "v", color="0.4", mfc="none", label=label)
+        label = f"$L_p/L$ = {x:g}: no fold up to here ({len(ends)} of {n})"
+        ax.plot([x] * len(ends), ends, "^", color="0.4", label=label)
     ax.axhline(1.0, color="k", lw=0.8, ls=":", label=r"eq. (6)")
     ax.axhline(
         result["model_omega_c_ratio"], color="k", lw=0.8, ls="--", label=r"bead model, $T = 0$"
@@ -472,8 +405,7 @@ def plot(result: dict, path: str):
     )
     ax_om.set(xlabel=r"$t$ ($\tau_0$)", ylabel=r"$\omega/\omega_c$")
     ax_chi.legend(fontsize=7)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _common.save(fig, path)
 
 
 def shown_series(result: dict) -> list[int]:
@@ -505,8 +437,7 @@ def compact(result: dict, every: int = 20, every_shown: int = 2, digits: int = 5
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small, fast version")
+    parser = _common.parser(__doc__)
     parser.add_argument(
         "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
     )
@@ -517,7 +448,6 @@ def main(argv=None):
         help="largest thermal displacement of a bead per step (a); smaller steps where "
         "needed, e.g. 0.1 (off by default: the documented run uses dt = 0.8/omega_c)",
     )
-    parser.add_argument("--out", default=os.path.join("docs", "studies", "data"))
     args = parser.parse_args(argv)
     if args.max_kick < 0 or not math.isfinite(args.max_kick):
         parser.error(f"--max-kick must be finite and >= 0, got {args.max_kick}")
