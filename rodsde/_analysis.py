@@ -47,6 +47,8 @@ def level_means(
     `x` may have trailing axes (members, ...) after time."""
     if not 0 < fraction <= 1:
         raise ValueError(f"fraction must be in (0, 1], got {fraction!r}.")
+    if not (np.isfinite(hold) and hold > 0):
+        raise ValueError(f"hold must be finite and > 0 (tau0), got {hold!r}.")
     ts, x = np.asarray(ts), np.asarray(x, dtype=float)
     out = np.full((levels,) + x.shape[1:], np.nan)
     slack = 1e-9 * hold  # saved times are sums of steps: allow their rounding
@@ -62,6 +64,8 @@ def exponential_rate(ts: np.ndarray, x: np.ndarray, low: float, high: float) -> 
     log x over the frames with `low < x < high`, after the last frame at or below `low`
     that precedes them (so a transient dip is skipped). Returns (Gamma, frames used);
     NaN with fewer than three frames."""
+    if not 0 < low < high:
+        raise ValueError(f"low and high must satisfy 0 < low < high, got {low!r}, {high!r}.")
     ts, x = np.asarray(ts, dtype=float), np.asarray(x, dtype=float)
     inside = (x > low) & (x < high)
     if inside.sum() < 3:
@@ -87,11 +91,16 @@ class LinearFit:
     rms_residual: float
 
 
-def linear_fit(x: np.ndarray, y: np.ndarray) -> LinearFit:
-    """Least-squares line through (x, y), at least three points."""
+def _points(x, y) -> tuple[np.ndarray, np.ndarray]:
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if x.shape != y.shape or x.ndim != 1 or len(x) < 3:
         raise ValueError(f"x and y must be 1-d of equal length >= 3, got {x.shape}, {y.shape}.")
+    return x, y
+
+
+def linear_fit(x: np.ndarray, y: np.ndarray) -> LinearFit:
+    """Least-squares line through (x, y), at least three points."""
+    x, y = _points(x, y)
     (slope, intercept), cov = np.polyfit(x, y, 1, cov="unscaled")
     resid = y - (intercept + slope * x)
     s2 = np.sum(resid**2) / (len(x) - 2)
@@ -119,9 +128,7 @@ class ParabolaFit:
 
 def parabola_fit(x: np.ndarray, y: np.ndarray) -> ParabolaFit:
     """Least-squares parabola through the origin, at least three points."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if x.shape != y.shape or x.ndim != 1 or len(x) < 3:
-        raise ValueError(f"x and y must be 1-d of equal length >= 3, got {x.shape}, {y.shape}.")
+    x, y = _points(x, y)
     design = np.stack([x**2, x], axis=-1)
     (a, b), *_ = np.linalg.lstsq(design, y, rcond=None)
     resid = y - design @ np.array([a, b])

@@ -178,6 +178,17 @@ class ResultsFile:
                 np.asarray(f.variables["psi"][-1]),
             )
 
+    def last_value(self, name: str) -> float:
+        """The per-frame series `name` (e.g. `end_azimuth`) at the last saved frame."""
+        with h5netcdf.File(self.path, "r") as f:
+            return float(f.variables[name][-1])
+
+    def stopped(self) -> str | None:
+        """Why the run ended before its duration (a `StopRule` reason), `None` if not."""
+        with h5netcdf.File(self.path, "r") as f:
+            reason = f.attrs.get("stopped")
+        return None if reason is None else str(reason)
+
     def attributes(self) -> dict:
         """The `attrs` given to `create` (not the provenance)."""
         with h5netcdf.File(self.path, "r") as f:

@@ -82,13 +82,18 @@ def end_radius(rod: Rod, y: Float[Array, " state"]) -> Float[Array, ""]:
     return jnp.hypot(r[-1, 1], r[-1, 2])
 
 
+def _end_angular_velocity(r, v):
+    """(y z' - z y') / (y^2 + z^2) of the free end, from positions and velocities."""
+    ye, ze = r[-1, 1], r[-1, 2]
+    return (ye * v[-1, 2] - ze * v[-1, 1]) / (ye**2 + ze**2)
+
+
 def crankshaft_frequency(rod: Rod, t, y: Float[Array, " state"]) -> Float[Array, ""]:
     """Instantaneous angular velocity chi of the free end about the x axis (rad/tau0),
     (y z' - z y') / (y^2 + z^2) from the deterministic bead velocities."""
     r, _ = rod.unpack(y)
     v, _ = rod.unpack(rod.drift(t, y))
-    ye, ze = r[-1, 1], r[-1, 2]
-    return (ye * v[-1, 2] - ze * v[-1, 1]) / (ye**2 + ze**2)
+    return _end_angular_velocity(r, v)
 
 
 def base_velocity(rod: Rod, t, y: Float[Array, " state"]) -> Float[Array, ""]:
@@ -111,12 +116,10 @@ def _instantaneous(rod: Rod, ts, ys):
     def one(t, y):
         r, theta = rod.configuration(t, y)
         e = rod.energy(r, theta)
-        v, _ = rod.unpack(rod.drift(t, y))
-        ye, ze = r[-1, 1], r[-1, 2]
+        v, _ = rod.unpack(rod.drift(t, y))  # one drift for chi and V_par
         return dict(
             end_radius=end_radius(rod, y),
-            # crankshaft_frequency and base_velocity, from one drift evaluation
-            chi_instantaneous=(ye * v[-1, 2] - ze * v[-1, 1]) / (ye**2 + ze**2),
+            chi_instantaneous=_end_angular_velocity(r, v),
             base_torque=rod.base_torque(t, y),
             base_velocity=v[0, 0],
             omega=rod.drive(t) * jnp.ones(()),

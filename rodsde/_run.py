@@ -242,11 +242,11 @@ def simulate(
             )
         done, dt_prev = results.progress()
         if done >= 0:
-            last = open_results(path).isel(time=-1)
-            if str(last.attrs.get("stopped", "")) or done + 1 >= config.chunks:
+            if results.stopped() is not None or done + 1 >= config.chunks:
                 return open_results(path)
-            y = rod.pack(jnp.asarray(last["positions"].values), jnp.asarray(last["psi"].values))
-            azimuth = float(last["end_azimuth"])
+            _, positions, psi = results.last_frame()
+            y = rod.pack(jnp.asarray(positions), jnp.asarray(psi))
+            azimuth = results.last_value("end_azimuth")
             start = done + 1
             dt_last = None if math.isnan(dt_prev) else dt_prev
     if start == 0:

@@ -42,14 +42,15 @@ def is_folded(extension: ArrayLike) -> np.bool_ | np.ndarray:
 
 
 def is_straight(
-    extension: ArrayLike, end_radius_over_length: ArrayLike, tolerance: float = STRAIGHT_RADIUS
+    extension: ArrayLike, end_radius_over_length: ArrayLike, tolerance: float | None = None
 ) -> np.bool_ | np.ndarray:
-    """Whether the rod is straight along the axis: R/L < `tolerance` and extension >
-    1 - `tolerance` (`STRAIGHT_RADIUS` and `STRAIGHT_EXTENSION` by default)."""
-    extension = np.asarray(extension)
-    radius = np.asarray(end_radius_over_length)
-    floor = STRAIGHT_EXTENSION if tolerance == STRAIGHT_RADIUS else 1 - tolerance
-    return (extension > floor) & (radius < tolerance)
+    """Whether the rod is straight along the axis: extension > `STRAIGHT_EXTENSION` and
+    R/L < `STRAIGHT_RADIUS`, or, with a `tolerance`, extension > 1 - `tolerance` and
+    R/L < `tolerance`."""
+    floor, radius = (
+        (STRAIGHT_EXTENSION, STRAIGHT_RADIUS) if tolerance is None else (1 - tolerance, tolerance)
+    )
+    return (np.asarray(extension) > floor) & (np.asarray(end_radius_over_length) < radius)
 
 
 def classify(extension: float, end_radius_over_length: float) -> str:

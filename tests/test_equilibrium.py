@@ -4,15 +4,11 @@ import pytest
 
 import rodsde as rs
 
+from .helpers import undriven_chain
+
 
 def _chain(n_bonds=8, bend=80.0, twist=160.0, hydro=True):
-    return rs.Rod(
-        n_bonds=n_bonds,
-        bend_modulus=bend,
-        twist_modulus=twist,
-        temperature=1.0,
-        mobility=rs.RotnePrager() if hydro else rs.FreeDraining(),
-    )
+    return undriven_chain(bend, twist, n_bonds, hydro)
 
 
 @eqx.filter_jit
