@@ -148,8 +148,9 @@ def follow(
 
     Zero temperature (`rod.temperature == 0`): adaptive Kvaerno5 solves at `rtol`,
     `atol`, each in the frame `frame_rate` gives for its initial state (`turn_when=None`
-    stays in the lab). Thermal: `round(chunk_time / dt)` fixed steps of `dt` with
-    `solver` (default `GeometricEulerMaruyama`) and the noise keyed on `key` and the
+    stays in the lab), with `solver` (default: Kvaerno5 with a Newton root finder). Thermal:
+    `round(chunk_time / dt)` fixed steps of `dt` with `solver` (default
+    `GeometricEulerMaruyama`) and the noise keyed on `key` and the
     step index, a multiple of `saves_per_chunk`. Either way an axially sliding or free
     base is shifted back to x = 0 before each chunk (the dynamics is invariant along x),
     and the accumulated end azimuth continues from `end_azimuth` (default: that of
@@ -222,6 +223,7 @@ def follow(
                 # Always an array, so that every chunk reuses one compilation.
                 dt0=jnp.asarray(1e-4 * chunk_time if dt0 is None else dt0, dtype=float),
                 max_steps=max_steps,
+                solver=solver,
                 frame_rotation=frame,
             )
         ts_, ys_ = np.asarray(sol.ts), np.asarray(sol.ys)

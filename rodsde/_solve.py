@@ -16,7 +16,7 @@ from ._brownian import StepBrownianPath
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
 from ._solvers import GeometricEulerMaruyama
-from ._terms import RodDrift, RodNoise
+from ._terms import RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
 
 
 __all__ = [
@@ -260,15 +260,19 @@ def solve_thermal(
         if key is None:
             raise ValueError("solve_thermal needs a key, or a Brownian path.")
         path = StepBrownianPath((rod.noise_size,), key, dt)
-    terms = dfx.MultiTerm(RodDrift(rod), RodNoise(rod, path))
-    t1 = t0 + n_steps * dt
+    t0, dt = jnp.asarray(t0, dtype=float), jnp.asarray(dt, dtype=float)
+    # Solved in units of the step (t = t0 + dt s, s = 0 ... n_steps): concrete times
+    # leave Diffrax no run-time checks to insert, so the program is cacheable on disk.
+    terms = dfx.MultiTerm(
+        StepTimeDrift(RodDrift(rod), t0, dt), StepTimeNoise(RodNoise(rod, path), t0, dt)
+    )
     azimuth = _end_azimuth(rod)
     sol = dfx.diffeqsolve(
         terms,
         solver,
-        t0=t0,
-        t1=t1,
-        dt0=dt,
+        t0=0.0,
+        t1=float(n_steps),
+        dt0=1.0,
         y0=y0,
         saveat=dfx.SaveAt(
             subs=[dfx.SubSaveAt(steps=save_every), dfx.SubSaveAt(steps=True, fn=azimuth)]
@@ -286,8 +290,9 @@ def solve_thermal(
     previous = jnp.concatenate([az0[None], step_az[:-1]])
     unwrapped = az0 + jnp.cumsum(_wrap(step_az - previous))
     end_azimuth = unwrapped[save_every - 1 :: save_every][:n_save]
-    sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts[:n_save], save_ys[:n_save]))
-    return _solution(sol, jnp.asarray(dt, dtype=float), end_azimuth)
+    save_ts = t0 + dt * save_ts[:n_save]
+    sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, save_ys[:n_save]))
+    return _solution(sol, dt, end_azimuth)
 
 
 @eqx.filter_jit

@@ -107,3 +107,58 @@ class RodNoise(dfx.AbstractTerm):
     def vf_prod(self, t, y, args, control):
         # G dW without materialising G
         return self.rod.noise_to_state(y, control)
+
+
+class StepTimeDrift(AbstractRodDrift):
+    """`drift` in units of a fixed step: local time s = (t - t0) / dt, so that a solve
+    from s = 0 to n with unit steps is the solve of `drift` from t0 in n steps of dt.
+
+    Fixed-step solves use it to keep t0 and dt out of the solver's own arguments: with
+    concrete times Diffrax inserts no run-time checks (host callbacks), and JAX can
+    then keep the compiled program in its persistent cache."""
+
+    drift: AbstractRodDrift
+    t0: Float[Array, ""]
+    dt: Float[Array, ""]
+
+    def vf(self, t, y, args):
+        return self.dt * self.drift.vf(self.t0 + self.dt * t, y, args)
+
+    def contr(self, t0, t1, **kwargs):
+        return t1 - t0
+
+    def prod(self, vf, control):
+        return control * vf
+
+    def rates(self, t, y, args):
+        return self.dt * self.drift.rates(self.t0 + self.dt * t, y, args)
+
+    def ito_drift(self, t, y, args):
+        return self.dt * self.drift.ito_drift(self.t0 + self.dt * t, y, args)
+
+    def advance(self, t0, t1, y0, dy):
+        return self.drift.advance(self.t0 + self.dt * t0, self.t0 + self.dt * t1, y0, dy)
+
+    def stiff_jacobian(self, t, y, args, dense):
+        return self.dt * self.drift.stiff_jacobian(self.t0 + self.dt * t, y, args, dense)
+
+
+class StepTimeNoise(dfx.AbstractTerm):
+    """`noise` in the local time of `StepTimeDrift`: its increments are those of the
+    physical times t0 + dt s."""
+
+    noise: dfx.AbstractTerm
+    t0: Float[Array, ""]
+    dt: Float[Array, ""]
+
+    def vf(self, t, y, args):
+        return self.noise.vf(self.t0 + self.dt * t, y, args)
+
+    def contr(self, t0, t1, **kwargs):
+        return self.noise.contr(self.t0 + self.dt * t0, self.t0 + self.dt * t1, **kwargs)
+
+    def prod(self, vf, control):
+        return self.noise.prod(vf, control)
+
+    def vf_prod(self, t, y, args, control):
+        return self.noise.vf_prod(self.t0 + self.dt * t, y, args, control)

@@ -47,8 +47,11 @@ def _rod_and_state(base="clamped"):
     return rod, y0
 
 
-# Two steps of dt = 1e-3 tau0 from t0 = 0.25 with StepBrownianPath(key = PRNGKey(7)),
-# recorded with the solvers that read the rod from `args` (before the rod terms).
+# Two steps of dt = 1e-3 tau0 from t0 = 0.25 with StepBrownianPath(key = PRNGKey(7)).
+# Their first step equals the one recorded with the solvers that read the rod from
+# `args`; the second is a full step of dt (a solve in tau0 with diffrax's
+# ConstantStepSize took 3 steps of 2/3 dt there, see
+# `test_fixed_steps_are_exact_from_any_start`).
 _RECORDED = {
     ("clamped", "GeometricEulerMaruyama"): [
         0.0,
@@ -57,32 +60,32 @@ _RECORDED = {
         1.0,
         0.0,
         0.0,
-        1.9233711315641322,
-        0.35391481166330474,
-        0.24306907530108482,
-        2.6354323411882343,
-        0.9236206629701694,
-        0.5474573443150479,
+        1.9079581793728388,
+        0.32911460875771936,
+        0.255131453560248,
+        2.65313173274014,
+        0.9073292376896609,
+        0.5638965201356961,
         0.1,
-        -0.008363088584497733,
-        0.21054576731985036,
+        0.07867564452542014,
+        0.19022515653019667,
     ],  # noqa: E501
     ("axial", "GeometricEulerMaruyama"): [
-        0.03997627329398573,
+        0.05960577284309284,
         0.0,
         0.0,
-        1.0105590003054514,
+        1.010678182691455,
         0.0,
         0.0,
-        1.929569428888801,
-        0.3541868618434672,
-        0.243139897229417,
-        2.6414755627516744,
-        0.9243244463615246,
-        0.5478030038122723,
+        1.914741685325629,
+        0.32929607537870664,
+        0.2551416735131919,
+        2.661235857243334,
+        0.9082633125427392,
+        0.5643847370945556,
         0.1,
-        -0.008278086021076658,
-        0.21063603223789557,
+        0.07879412474852038,
+        0.19031882199106515,
     ],  # noqa: E501
     ("clamped", "LinearlyImplicitEulerMaruyama"): [
         0.0,
@@ -91,15 +94,15 @@ _RECORDED = {
         1.0,
         0.0,
         0.0,
-        1.918534670486046,
-        0.34770836725565324,
-        0.2375525336250018,
-        2.6397401720730223,
-        0.9263902166464668,
-        0.5502163522397372,
+        1.9145666234956698,
+        0.3315818230026101,
+        0.2499182837720705,
+        2.6547980728182012,
+        0.9063593710659716,
+        0.5645263092869904,
         0.1,
-        -0.056028292417400705,
-        0.23956053422970516,
+        0.003323431511342914,
+        0.23019638261256534,
     ],  # noqa: E501
 }
 
@@ -117,6 +120,19 @@ def test_steps_match_recorded(base, scheme):
         solver=getattr(rs, scheme)(),
     )
     np.testing.assert_allclose(sol.ys[-1], _RECORDED[base, scheme], rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("t0", [0.0, 0.1, 0.25, 7.0, 123.4])
+def test_fixed_steps_are_exact_from_any_start(t0):
+    # n steps of dt from any t0 land on t0 + k dt and succeed. (A solve in tau0 lets
+    # ConstantStepSize count ceil((t1 - t0) / dt) steps, which rounds up to n + 1 when
+    # t1 = t0 + n dt is inexact, and max_steps = n then stops it short of t1.)
+    rod, y0 = _rod_and_state()
+    sol = rs.solve_thermal(
+        rod, y0, jnp.asarray(t0), 5, jnp.asarray(1e-3), jax.random.PRNGKey(7), save_every=1
+    )
+    assert sol.result == dfx.RESULTS.successful
+    np.testing.assert_allclose(sol.ts, t0 + 1e-3 * np.arange(1, 6), rtol=1e-15, atol=1e-15)
 
 
 class _ScaledDrift(rs.AbstractRodDrift):
