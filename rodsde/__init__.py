@@ -24,7 +24,25 @@ from ._base import (
     ClampedBase as ClampedBase,
     FreeBase as FreeBase,
 )
+from ._bifurcation import (
+    bifurcation_diagram as bifurcation_diagram,
+    BifurcationDiagram as BifurcationDiagram,
+    hopf_branch as hopf_branch,
+    HopfDirection as HopfDirection,
+)
+from ._branch_parameters import (
+    AbstractParameter as AbstractParameter,
+    DriveFrequency as DriveFrequency,
+    ExternalForce as ExternalForce,
+    PersistenceRatio as PersistenceRatio,
+    TwistRatio as TwistRatio,
+)
 from ._brownian import StepBrownianPath as StepBrownianPath
+from ._continuation import (
+    BifurcationPoint as BifurcationPoint,
+    Branch as Branch,
+    continuation as continuation,
+)
 from ._convergence import (
     convergence as convergence,
     log_slope as log_slope,
@@ -120,6 +138,11 @@ from ._ramp import (
     RampRun as RampRun,
     run_ramps as run_ramps,
     transition_statistics as transition_statistics,
+)
+from ._relative_equilibrium import (
+    co_rotating_spectrum as co_rotating_spectrum,
+    relative_equilibrium as relative_equilibrium,
+    RelativeEquilibrium as RelativeEquilibrium,
 )
 from ._rod import Rod as Rod
 from ._run import (
