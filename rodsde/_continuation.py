@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 import scipy.optimize
+from jaxtyping import ArrayLike, Float
 
 from ._branch_parameters import AbstractParameter, DriveFrequency
 from ._relative_equilibrium import _Problem, metric, newton, point_observables
@@ -357,7 +358,7 @@ def _check_steps(step, max_step, max_points):
 
 def continuation(
     rod: Rod,
-    y0,
+    y0: Float[ArrayLike, " state"],
     *,
     parameter: AbstractParameter | None = None,
     chi0: float | None = None,

@@ -28,7 +28,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 from ._branch_parameters import AbstractParameter, DriveFrequency
 from ._frames import TransportFrame
@@ -313,7 +313,7 @@ def point_observables(rod: Rod, y) -> dict:
 
 def relative_equilibrium(
     rod: Rod,
-    y0: Float[Array, " state"],
+    y0: Float[ArrayLike, " state"],
     chi0: float,
     *,
     velocity0: float = 0.0,
@@ -373,7 +373,7 @@ def _result(problem, u, template, iterations) -> RelativeEquilibrium:
 
 
 def co_rotating_spectrum(
-    rod: Rod, y: Float[Array, " state"], chi: float, velocity: float = 0.0
+    rod: Rod, y: Float[ArrayLike, " state"], chi: float, velocity: float = 0.0
 ) -> np.ndarray:
     """Eigenvalues (1/tau0) of the drift's Jacobian in the frame turning at `chi` about x
     (and moving at `velocity` along x for an axial base), on the free coordinates, less

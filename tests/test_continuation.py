@@ -1,0 +1,307 @@
+import json
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rodsde as rs
+
+
+N = 10
+DATA = pathlib.Path(__file__).resolve().parent.parent / "docs" / "studies" / "data"
+
+
+def _rod(n=N, omega_ratio=1.0, **kwargs):
+    params = rs.ReducedParameters.from_omega_ratio(n, 1e3, omega_ratio)
+    return rs.Rod.from_reduced(params, **kwargs), params
+
+
+@pytest.fixture(scope="module")
+def diagram():
+    rod, params = _rod()
+    oc = params.omega_c_theory
+    return rod, rs.bifurcation_diagram(rod, bounds=(0.7 * oc, 1.25 * oc))
+
+
+def _point(branch, i):
+    """The rod and state of point `i` of a whirling `branch` in omega."""
+    rod, _ = _rod()
+    rod = rs.DriveFrequency().set(rod, branch.values[i])
+    return rod, branch.ys[i], branch.chi[i]
+
+
+def _stable_point_near(branch, omega):
+    stable = np.flatnonzero(branch.stable)
+    return stable[np.argmin(np.abs(branch.values[stable] - omega))]
+
+
+def _rotating_drift(rod, y, chi):
+    r, _ = rod.unpack(y)
+    frame = jnp.stack([jnp.zeros_like(r[:, 0]), -r[:, 2], r[:, 1]], -1)
+    v = rod.drift(0.0, y)
+    return v.at[: 3 * rod.n_beads].add(-chi * frame.reshape(-1))
+
+
+# rodsde.critical_frequency of the N = 10 rod (L_p/L = 1e3, C/A = 2, Rotne-Prager), to
+# keep its root find (a compilation of its own) out of the quick tests; the slow test
+# below recomputes it.
+OMEGA_C_10 = 2916.9750736990413
+CHI_C_10 = 46.48541744672704
+
+
+def test_hopf_point_is_the_critical_frequency(diagram):
+    _, d = diagram
+    (hopf,) = d.twirling.hopf_points()
+    assert hopf.refined
+    assert hopf.parameter == pytest.approx(OMEGA_C_10, rel=1e-4)
+    # a complex pair crosses, with imaginary part the whirl frequency at onset
+    assert abs(hopf.eigenvalue.real) < 1e-8 * CHI_C_10
+    assert hopf.eigenvalue.imag == pytest.approx(CHI_C_10, rel=1e-4)
+    assert d.hopf.chi == pytest.approx(CHI_C_10, rel=1e-4)
+    # twirling is stable below the Hopf point and unstable above it
+    below = d.twirling.values < hopf.parameter
+    assert np.all(d.twirling.stable[below]) and not np.any(d.twirling.stable[~below])
+
+
+@pytest.mark.slow
+def test_hopf_point_agrees_with_linear_stability(diagram):
+    rod, d = diagram
+    cp = rs.critical_frequency(rod)
+    assert cp.omega_c == pytest.approx(OMEGA_C_10, rel=1e-9)
+    (hopf,) = d.twirling.hopf_points()
+    assert hopf.parameter == pytest.approx(cp.omega_c, rel=1e-8)
+    assert hopf.eigenvalue.imag == pytest.approx(cp.chi_c, rel=1e-8)
+    # the growth rate's slope there is the one the direction of the branch uses
+    omega = hopf.parameter
+    slope = (rs.growth_rate(rod, 1.001 * omega)[0] - rs.growth_rate(rod, 0.999 * omega)[0]) / (
+        0.002 * omega
+    )
+    assert d.hopf.growth_derivative == pytest.approx(slope, rel=1e-3)
+
+
+def test_twirling_branch_torque_is_the_analytic_torque(diagram):
+    rod, d = diagram
+    tw = d.twirling
+    expected = [float(rs.twirling_torque(rod, w)) for w in tw.values]
+    np.testing.assert_allclose(tw.base_torque, expected, rtol=1e-9)
+    np.testing.assert_allclose(tw.end_radius, 0.0, atol=1e-12)
+    np.testing.assert_allclose(tw.chi, 0.0)
+
+
+def test_whirling_branch_is_subcritical_and_turns_at_a_fold(diagram):
+    _, d = diagram
+    w, hopf = d.whirling, d.hopf
+    # it leaves the Hopf point towards lower omega: subcritical, l1 > 0
+    assert hopf.c2 < 0 and hopf.lyapunov > 0 and hopf.subcritical
+    assert hopf.growth_derivative > 0
+    assert w.values[1] < w.values[0] < hopf.parameter
+    (fold,) = w.folds()
+    assert fold.refined
+    assert fold.parameter < 0.8 * hopf.parameter
+    # one real unstable eigenvalue from the Hopf point to the fold, none after it
+    before = np.arange(len(w)) <= fold.index
+    assert not np.any(w.stable[before]) and np.all(w.stable[~before])
+    real = np.abs(w.eigenvalues[before, 0].imag) == 0
+    assert np.all(real)
+    assert np.all(w.eigenvalues[before, 1].real < 0)
+    # the branch ends overwhirled above the Hopf point: the end is folded back
+    assert w.stop == "bounds" and w.values[-1] > hopf.parameter
+    assert w.extension[-1] < 0 and w.extension[0] > 0.99
+    # the whirl turns the same way along the whole branch, faster as it folds
+    assert np.all(w.chi * hopf.rotation_sign > 0)
+    assert np.all(np.diff(w.chi[~before]) > 0)
+
+
+def test_fold_eigenvalue_is_real_and_zero(diagram):
+    _, d = diagram
+    (fold,) = d.whirling.folds()
+    assert fold.eigenvalue.imag == 0
+    assert abs(fold.eigenvalue) < 1e-6 * abs(fold.chi)
+    # on each side the eigenvalue has opposite signs
+    w = d.whirling
+    assert w.eigenvalues[fold.index, 0].real > 0 > w.eigenvalues[fold.index + 1, 0].real
+    lo, hi = sorted(fold.bracket)
+    assert fold.parameter <= lo + 1e-9 * lo
+
+
+def test_relative_equilibrium_from_a_perturbed_state(diagram, getkey):
+    _, d = diagram
+    w = d.whirling
+    i = _stable_point_near(w, 1.2 * 2670.0)
+    rod, y, chi = _point(w, i)
+    noisy = y + 1e-4 * np.asarray(jax.random.normal(getkey(), y.shape))
+    noisy[:6] = y[:6]  # the clamped beads
+    re = rs.relative_equilibrium(rod, noisy, chi * 1.01)
+    assert re.chi == pytest.approx(chi, rel=1e-8)
+    assert re.residual < 1e-8 * float(rod.drive(0.0))
+    assert re.stable
+    # the drift seen from the frame turning at chi vanishes: nothing moves there
+    drift = jax.jit(_rotating_drift)(rod, jnp.asarray(re.y), re.chi)
+    assert float(jnp.max(jnp.abs(drift))) < 1e-7 * float(rod.drive(0.0))
+    np.testing.assert_allclose(re.base_torque, w.base_torque[i], rtol=1e-8)
+    # the spectrum without the symmetry zero, as the branch has it
+    np.testing.assert_allclose(re.eigenvalues[:4], w.eigenvalues[i, :4], rtol=1e-6)
+    assert np.min(np.abs(re.eigenvalues)) > 1.0
+    ev = rs.co_rotating_spectrum(rod, re.y, re.chi)
+    np.testing.assert_allclose(ev[:4], re.eigenvalues[:4], rtol=1e-8)
+
+
+def test_continuation_is_reversible(diagram):
+    # Down the overwhirled branch for a few steps, then back up from the last point:
+    # the way back passes through the same states (Newton at each parameter value of the
+    # way down, started from the nearest point of the way back, lands on the same state).
+    _, d = diagram
+    w = d.whirling
+    i = _stable_point_near(w, 1.2 * 2670.0)
+    rod, y, chi = _point(w, i)
+    bounds = (0.7 * 2670.0, 1.25 * 2670.0)
+    down = rs.continuation(rod, y, chi0=chi, bounds=bounds, direction=-1, max_points=6)
+    assert np.all(np.diff(down.values) < 0)
+    rod_end = rs.DriveFrequency().set(rod, down.values[-1])
+    up = rs.continuation(
+        rod_end, down.ys[-1], chi0=down.chi[-1], bounds=bounds, direction=1, max_points=8
+    )
+    assert up.values[-1] > down.values[0] and np.all(np.diff(up.values) > 0)
+    for k in range(len(down)):
+        j = np.argmin(np.abs(up.values - down.values[k]))
+        at = rs.DriveFrequency().set(rod, down.values[k])
+        re = rs.relative_equilibrium(at, up.ys[j], up.chi[j])
+        assert re.chi == pytest.approx(down.chi[k], rel=1e-9)
+        np.testing.assert_allclose(re.y, down.ys[k], atol=1e-8 * N)
+
+
+def test_bad_input_is_refused_with_one_line():
+    rod, params = _rod()
+    y = np.asarray(rs.twirling_state(rod))
+    cases = [
+        (lambda: rs.continuation(rod, y, bounds=(2.0, 1.0)), "bounds"),
+        (lambda: rs.continuation(rod, y, bounds=(0.0, np.inf)), "bounds"),
+        (lambda: rs.continuation(rod, y, bounds=(1.0, 2.0)), "within bounds"),
+        (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), direction=2), "direction"),
+        (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), step=-1.0), "step"),
+        (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), max_points=1), "max_points"),
+        (lambda: rs.continuation(rod, y[:-1], bounds=(0.0, 1e4)), "y0"),
+        (lambda: rs.relative_equilibrium(rod, y, np.nan), "chi0"),
+        (lambda: rs.continuation(_rod(base="free")[0], y, bounds=(0.0, 1e4)), "base"),
+        (
+            lambda: rs.continuation(_rod(frame=rs.LabFrame())[0], y, bounds=(0.0, 1e4)),
+            "frame",
+        ),
+        (
+            lambda: rs.continuation(
+                _rod(intrinsic_strain=(0.1, 0.0, 0.0))[0], y, bounds=(0.0, 1e4)
+            ),
+            "intrinsic_strain",
+        ),
+        (lambda: rs.bifurcation_diagram(rod, bounds=(1.0, np.nan)), "bounds"),
+        (lambda: rs.bifurcation_diagram(rod, parameter=rs.TwistRatio()), "bounds"),
+    ]
+    for call, name in cases:
+        with pytest.raises(ValueError, match=name) as err:
+            call()
+        assert "\n" not in str(err.value)
+
+
+def test_parameters_set_and_read_back():
+    rod, params = _rod()
+    for parameter, value in [
+        (rs.DriveFrequency(), 1234.5),
+        (rs.PersistenceRatio(), 500.0),
+        (rs.TwistRatio(), 1.5),
+        (rs.ExternalForce(), -3.0),
+    ]:
+        changed = parameter.set(rod, value)
+        assert float(parameter.value(changed)) == pytest.approx(value, rel=1e-14)
+    stiff = rs.PersistenceRatio().set(rod, 500.0)
+    # C/A and K a^2/A stay as they were
+    assert float(stiff.twist_modulus / stiff.bend_modulus) == pytest.approx(params.twist_ratio)
+    assert float(stiff.stretch_modulus / stiff.bend_modulus) == pytest.approx(16.0)
+
+
+@pytest.mark.slow
+def test_relative_equilibrium_stays_put_when_time_stepped(diagram):
+    _, d = diagram
+    w = d.whirling
+    i = _stable_point_near(w, 1.2 * 2670.0)
+    rod, y, chi = _point(w, i)
+    # several times the slowest decay time of the state
+    t_end = 5.0 / abs(w.eigenvalues[i, 0].real)
+    sol = rs.solve_deterministic(
+        rod, y, jnp.linspace(0.0, t_end, 3), rtol=1e-9, atol=1e-9, frame_rotation=chi
+    )
+    az = np.asarray(sol.end_azimuth)
+    assert (az[-1] - az[0]) / t_end == pytest.approx(chi, rel=1e-6)
+    # turned back by chi t, the state at the end is the state at the start
+    r, _ = rod.unpack(jnp.asarray(sol.ys[-1]))
+    c, s = np.cos(-chi * t_end), np.sin(-chi * t_end)
+    r = np.asarray(r)
+    back = np.stack([r[:, 0], c * r[:, 1] - s * r[:, 2], s * r[:, 1] + c * r[:, 2]], -1)
+    np.testing.assert_allclose(back.ravel(), y[: 3 * rod.n_beads], atol=1e-6)
+
+
+@pytest.mark.slow
+def test_fold_separates_staying_overwhirled_from_unfolding(diagram):
+    # Started on the branch just above the fold, the time-stepped rod stays overwhirled;
+    # just below it, no overwhirled state exists and the rod unfolds.
+    _, d = diagram
+    (fold,) = d.whirling.folds()
+    w = d.whirling
+    i = fold.index + 1
+    rod, y, chi = _point(w, i)
+    for factor, folded in ((1.01, True), (0.97, False)):
+        r = rs.DriveFrequency().set(rod, factor * fold.parameter)
+        run = rs.collect(rs.follow(r, y, duration=40 / abs(chi), chunk_time=4 / abs(chi)))
+        assert (run.observables.extension[-1] < 0) == folded
+
+
+@pytest.mark.slow
+def test_persistence_continuation_finds_the_critical_stiffness():
+    # At fixed omega, twirling loses stability where L_p/L falls to the value at which
+    # omega is the critical frequency: the Hopf point in L_p/L is omega_c's inverse.
+    rod, params = _rod(omega_ratio=1.0)
+    tw = rs.continuation(
+        rod,
+        rs.twirling_state(rod),
+        parameter=rs.PersistenceRatio(),
+        bounds=(600.0, 1500.0),
+        direction=1,
+        step=0.05,
+        max_step=0.2,
+    )
+    (hopf,) = tw.hopf_points()
+    stiff = rs.PersistenceRatio().set(rod, hopf.parameter)
+    assert rs.critical_frequency(stiff).omega_c == pytest.approx(params.omega, rel=1e-6)
+    # stiffer rods twirl stably
+    assert np.all(tw.stable[tw.values > hopf.parameter])
+
+
+@pytest.mark.slow
+def test_diagram_at_n30_agrees_with_the_time_stepped_ladder():
+    rod, params = _rod(30)
+    d = rs.bifurcation_diagram(rod)
+    ref = json.loads((DATA / "hysteresis_zero_temperature.json").read_text())
+    oc = ref["omega_c_theory"]
+    (hopf,) = d.twirling.hopf_points()
+    assert hopf.parameter == pytest.approx(ref["omega_c_linear"], rel=1e-4)
+    assert d.hopf.subcritical
+    (fold,) = d.whirling.folds()
+    # the ladder: overwhirled at 0.76 omega_c, unfolded at 0.72
+    assert 0.72 * oc < fold.parameter < 0.76 * oc
+    w = d.whirling
+    upper = np.arange(len(w)) > fold.index
+    order = np.argsort(w.values[upper])
+    for level in ref["down"]:
+        if level["state"] != "overwhirling" or level["omega_ratio"] not in (1.16, 1.0, 0.8):
+            continue
+        for name, key in (
+            ("chi", "chi"),
+            ("base_torque", "torque"),
+            ("end_radius", "end_radius_over_length"),
+        ):
+            values = getattr(w, name)[upper][order]
+            if name == "end_radius":
+                values = values / 30
+            got = np.interp(level["omega"], w.values[upper][order], values)
+            assert got == pytest.approx(level[key], rel=0.01)
