@@ -67,6 +67,7 @@ nav:
   - Running from the command line: running.md
   - Runs, observables and states: layers.md
   - Running at scale: scale.md
+  - The bifurcation diagram by continuation: continuation.md
   - Studies:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
@@ -91,4 +92,5 @@ nav:
       - Results files and runs: api/io.md
       - Sweeps: api/sweeps.md
       - Linear stability: api/stability.md
+      - Continuation and bifurcations: api/continuation.md
       - Equilibrium: api/equilibrium.md

@@ -49,6 +49,11 @@ from ._convergence import (
     thermal_endpoints as thermal_endpoints,
     WEAK_OBSERVABLES as WEAK_OBSERVABLES,
 )
+from ._diagram import (
+    diagram_dataset as diagram_dataset,
+    diagram_summary as diagram_summary,
+    plot_diagram as plot_diagram,
+)
 from ._drive import (
     AbstractDrive as AbstractDrive,
     change_drive as change_drive,

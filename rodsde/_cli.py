@@ -249,6 +249,52 @@ def build_parser() -> argparse.ArgumentParser:
     )
     crit.add_argument("--json", action="store_true", help="print one JSON object")
 
+    branch = sub.add_parser(
+        "branch",
+        help="the zero-temperature bifurcation diagram by continuation",
+        description="Compute the bifurcation diagram of a driven rod at zero temperature by "
+        "continuation in omega: the twirling branch and its Hopf point, and the branch of "
+        "whirling states (steady in the frame turning at their crankshaft frequency) "
+        "switched onto there and followed through the fold of the overwhirled state. "
+        "Writes DIR/diagram.png (chi, M, R/L and V_par against omega/omega_c; stable "
+        "solid, unstable dashed; folds and Hopf points marked), DIR/branches.nc (the "
+        "branches, labelled, for xarray) and DIR/bifurcations.json. Frequencies in "
+        "reduced units mu0 k_BT/a^2; omega_c is eq. (6).",
+    )
+    _add_shared(branch)
+    branch.add_argument(
+        "--base",
+        choices=("clamped", "axial"),
+        default="clamped",
+        help="base held fixed, or free to slide along x (then V_par is the propulsion "
+        "velocity) (default clamped)",
+    )
+    branch.add_argument(
+        "--omega-range",
+        type=_positive,
+        nargs=2,
+        default=(0.5, 1.3),
+        metavar=("LO", "HI"),
+        help="range of omega/omega_c (eq. 6), 0 < LO < HI (default 0.5 1.3)",
+    )
+    branch.add_argument(
+        "--max-step",
+        type=_positive,
+        default=0.05,
+        metavar="DS",
+        help="largest continuation step, in scaled arclength (default 0.05)",
+    )
+    branch.add_argument(
+        "--out",
+        default="rodsde-branch",
+        metavar="DIR",
+        help="output directory (default ./rodsde-branch)",
+    )
+    branch.add_argument(
+        "--json", action="store_true", help="print the bifurcation points as one JSON object"
+    )
+    branch.add_argument("--quiet", action="store_true", help="no summary lines")
+
     sweep = sub.add_parser(
         "sweep",
         help="run a sweep described by a TOML spec, on Dask, into a resumable store",
@@ -332,6 +378,69 @@ def _critical(args) -> int:
             f"whirl frequency at onset chi_c = {cp.chi_c:.6g} (chi_c/omega_c = "
             f"{out['chi_c_over_omega_c']:.3e})"
         )
+    return 0
+
+
+def _branch(args) -> int:
+    import rodsde as rs
+
+    lo, hi = args.omega_range
+    if not lo < hi:
+        raise ValueError(f"--omega-range: LO must be < HI, got {lo:g} {hi:g}.")
+    params = rs.ReducedParameters.from_omega_ratio(
+        args.bonds, args.persistence, 1.0, twist_ratio=args.twist_ratio
+    )
+    rod = rs.Rod.from_reduced(params, hydrodynamics=not args.free_draining, base=args.base)
+    oc = params.omega_c_theory
+    wall = time.perf_counter()
+    diagram = rs.bifurcation_diagram(rod, bounds=(lo * oc, hi * oc), max_step=args.max_step)
+    parameters = dict(
+        n_bonds=args.bonds,
+        persistence_ratio=args.persistence,
+        twist_ratio=args.twist_ratio,
+        hydrodynamics="free-draining" if args.free_draining else "Rotne-Prager",
+        base=args.base,
+        rotational_mobility=params.rotational_mobility,
+        stretch_ratio=params.stretch_ratio,
+        omega_range=[lo, hi],
+    )
+    os.makedirs(args.out, exist_ok=True)
+    summary = rs.diagram_summary(diagram)
+    summary.update(
+        parameters=parameters,
+        omega_c_theory=oc,
+        units="reduced: frequencies mu0 k_BT/a^2, torques k_BT, velocities a/tau0; "
+        "ratio = parameter / omega_c (eq. 6)",
+        rodsde_version=rs.__version__,
+    )
+    ds = rs.diagram_dataset(diagram, attrs=dict(parameters=parameters, omega_c_theory=oc))
+    ds.to_netcdf(os.path.join(args.out, "branches.nc"), engine="h5netcdf")
+    title = (
+        f"N = {args.bonds}, L_p/L = {args.persistence:g}, C/A = {args.twist_ratio:g}, "
+        f"{parameters['hydrodynamics']}, {args.base} base"
+    )
+    rs.plot_diagram(diagram, os.path.join(args.out, "diagram.png"), title=title)
+    summary["wall_time_s"] = time.perf_counter() - wall
+    rs.save_json(os.path.join(args.out, "bifurcations.json"), summary, indent=2)
+    if args.json:
+        print(json.dumps(summary))
+    elif not args.quiet:
+        hopf = summary["hopf"]
+        kind = "subcritical" if hopf["subcritical"] else "supercritical"
+        print(
+            f"N = {args.bonds}, L_p/L = {args.persistence:g}, C/A = {args.twist_ratio:g}, "
+            f"{parameters['hydrodynamics']}, {args.base} base (omega_c = {oc:.6g}, eq. 6)\n"
+            f"Hopf point: omega = {hopf['parameter']:.6g} (omega/omega_c = {hopf['ratio']:.4f}),"
+            f" chi_c = {hopf['chi']:.4g}; {kind} (l1 = {hopf['lyapunov']:.3g}/tau0)"
+        )
+        for f in summary["folds"]:
+            print(
+                f"fold: omega = {f['parameter']:.6g} (omega/omega_c = {f['ratio']:.4f}), "
+                f"chi = {f['chi']:.4g}, M = {f['base_torque']:.5g}, "
+                f"R/L = {f['end_radius'] / args.bonds:.3f}"
+            )
+        print(f"wrote {args.out}/diagram.png, branches.nc and bifurcations.json in "
+              f"{summary['wall_time_s']:.0f} s")  # fmt: skip
     return 0
 
 
@@ -569,6 +678,8 @@ def main(argv=None) -> int:
                 return _run(args)
             if args.command == "critical":
                 return _critical(args)
+            if args.command == "branch":
+                return _branch(args)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"rodsde {args.command}: error: {err}", file=sys.stderr)
         return 1

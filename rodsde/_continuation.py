@@ -47,7 +47,7 @@ class BifurcationPoint:
     - `parameter`: its parameter value; `chi`: crankshaft frequency there (0 on a
       branch of fixed points; rad/tau0).
     - `eigenvalue`: the crossing eigenvalue at the refined point (1/tau0), Im >= 0.
-    - `base_torque`, `end_radius`, `extension`: as in `Branch`.
+    - `velocity`, `base_torque`, `end_radius`, `extension`: as in `Branch`.
     - `y`: the state there, shape `(state,)`.
     - `refined`: whether Brent's method converged (else the bracket's midpoint).
     - `bracket`: the parameter values of the two branch points around it.
@@ -59,6 +59,7 @@ class BifurcationPoint:
     parameter: float
     chi: float
     eigenvalue: complex
+    velocity: float
     base_torque: float
     end_radius: float
     extension: float
@@ -76,6 +77,7 @@ class BifurcationPoint:
             chi=self.chi,
             eigenvalue_real=self.eigenvalue.real,
             eigenvalue_imag=self.eigenvalue.imag,
+            velocity=self.velocity,
             base_torque=self.base_torque,
             end_radius=self.end_radius,
             extension=self.extension,
@@ -272,7 +274,7 @@ class _Continuer:
 
     def bifurcation(self, kind, point: _Point, index, a, b, refined):
         problem = self.problem
-        _, chi, _, p = problem.split(point.u)
+        _, chi, velocity, p = problem.split(point.u)
         y = problem.state(point.u, self.template)
         ev = point.ev
         if kind in ("fold", "branch_point"):
@@ -289,6 +291,7 @@ class _Continuer:
             parameter=float(p),
             chi=float(chi),
             eigenvalue=lam,
+            velocity=float(velocity),
             **point_observables(problem.rod_at(p), y),
             y=y,
             refined=refined,

@@ -229,7 +229,7 @@ def test_relative_equilibrium_stays_put_when_time_stepped(diagram):
     # several times the slowest decay time of the state
     t_end = 5.0 / abs(w.eigenvalues[i, 0].real)
     sol = rs.solve_deterministic(
-        rod, y, jnp.linspace(0.0, t_end, 3), rtol=1e-9, atol=1e-9, frame_rotation=chi
+        rod, jnp.asarray(y), jnp.linspace(0.0, t_end, 3), rtol=1e-9, atol=1e-9, frame_rotation=chi
     )
     az = np.asarray(sol.end_azimuth)
     assert (az[-1] - az[0]) / t_end == pytest.approx(chi, rel=1e-6)
@@ -252,7 +252,9 @@ def test_fold_separates_staying_overwhirled_from_unfolding(diagram):
     rod, y, chi = _point(w, i)
     for factor, folded in ((1.01, True), (0.97, False)):
         r = rs.DriveFrequency().set(rod, factor * fold.parameter)
-        run = rs.collect(rs.follow(r, y, duration=40 / abs(chi), chunk_time=4 / abs(chi)))
+        run = rs.collect(
+            rs.follow(r, jnp.asarray(y), duration=40 / abs(chi), chunk_time=4 / abs(chi))
+        )
         assert (run.observables.extension[-1] < 0) == folded
 
 
@@ -261,9 +263,10 @@ def test_persistence_continuation_finds_the_critical_stiffness():
     # At fixed omega, twirling loses stability where L_p/L falls to the value at which
     # omega is the critical frequency: the Hopf point in L_p/L is omega_c's inverse.
     rod, params = _rod(omega_ratio=1.0)
+    soft = rs.PersistenceRatio().set(rod, 600.0)
     tw = rs.continuation(
-        rod,
-        rs.twirling_state(rod),
+        soft,
+        rs.twirling_state(soft),
         parameter=rs.PersistenceRatio(),
         bounds=(600.0, 1500.0),
         direction=1,
@@ -305,3 +308,49 @@ def test_diagram_at_n30_agrees_with_the_time_stepped_ladder():
                 values = values / 30
             got = np.interp(level["omega"], w.values[upper][order], values)
             assert got == pytest.approx(level[key], rel=0.01)
+
+
+def test_branch_command_writes_the_diagram(tmp_path, capsys):
+    import xarray as xr
+
+    from rodsde._cli import main
+
+    out = tmp_path / "branch"
+    args = ["branch", "--bonds", "10", "--omega-range", "0.7", "1.25", "--out", str(out)]
+    assert main([*args, "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads((out / "bifurcations.json").read_text())
+    assert printed["hopf"] == saved["hopf"]
+    assert saved["hopf"]["parameter"] == pytest.approx(OMEGA_C_10, rel=1e-4)
+    assert saved["hopf"]["ratio"] == pytest.approx(OMEGA_C_10 / 2670.0, rel=1e-4)
+    assert saved["hopf"]["subcritical"]
+    (fold,) = saved["folds"]
+    assert saved["bistable_window"] == [fold["parameter"], saved["hopf"]["parameter"]]
+    assert saved["parameters"]["n_bonds"] == 10
+    assert (out / "diagram.png").stat().st_size > 10_000
+    with xr.open_dataset(out / "branches.nc", engine="h5netcdf") as ds:
+        assert ds["whirling_chi"].dims == ("whirling_point",)
+        assert ds["twirling_base_torque"].attrs["units"] == "k_BT"
+        assert set(ds["bifurcation_kind"].values) == {"hopf", "fold"}
+        assert ds["whirling_state"].shape[1] == 43
+        assert ds.attrs["parameter"] == "omega"
+
+
+def test_branch_command_refuses_a_bad_range(tmp_path, capsys):
+    from rodsde._cli import main
+
+    assert main(["branch", "--bonds", "10", "--omega-range", "1.2", "0.8"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rodsde branch: error: --omega-range") and "\n" not in err
+    with pytest.raises(SystemExit):
+        main(["branch", "--omega-range", "0", "1"])
+    assert "must be > 0" in capsys.readouterr().err
+
+
+def test_bifurcation_diagram_study_quick(tmp_path):
+    from .helpers import load_study
+
+    s = load_study("bifurcation_diagram").run(quick=True, out=str(tmp_path))
+    assert s["hopf"]["subcritical"] and len(s["folds"]) == 1
+    assert s["folds"][0]["ratio"] < s["hopf"]["ratio"]
+    assert (tmp_path / "bifurcation_diagram.png").exists()
