@@ -171,11 +171,14 @@ def plot_diagram(
             ax.plot(p.parameter / ref, value, marker, color="k", ms=6, zorder=5)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+        if name == "velocity" and all(np.all(b.velocity == 0) for b in diagram.branches):
+            ax.text(0.5, 0.6, "held base: V$_\\parallel$ = 0", transform=ax.transAxes,
+                    ha="center", fontsize=8, color="0.4")  # fmt: skip
     if overlay is not None:
         overlay({name: ax for ax, (name, _, _) in zip(axes.ravel(), panels)})
-    unit = r"$\omega_c$ (eq. 6)" if diagram.parameter == "omega" else ""
+    xlabel = r"$\omega/\omega_c$ (eq. 6)" if diagram.parameter == "omega" else diagram.parameter
     for ax in axes[1]:
-        ax.set_xlabel(f"{diagram.parameter} / {unit}" if unit else diagram.parameter)
+        ax.set_xlabel(xlabel)
     handles = [
         plt.Line2D([], [], color="tab:blue", label="twirling"),
         plt.Line2D([], [], color="tab:red", label="whirling / overwhirled"),
@@ -184,9 +187,16 @@ def plot_diagram(
         plt.Line2D([], [], color="k", marker="o", ls="", label="Hopf"),
         plt.Line2D([], [], color="k", marker="v", ls="", label="fold"),
     ]
-    fig.legend(handles=handles, loc="upper center", ncol=6, fontsize=8, frameon=False)
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.965),
+        ncol=6,
+        fontsize=8,
+        frameon=False,
+    )
     if title:
         fig.suptitle(title, y=0.995, fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -354,3 +354,27 @@ def test_bifurcation_diagram_study_quick(tmp_path):
     assert s["hopf"]["subcritical"] and len(s["folds"]) == 1
     assert s["folds"][0]["ratio"] < s["hopf"]["ratio"]
     assert (tmp_path / "bifurcation_diagram.png").exists()
+
+
+@pytest.mark.slow
+def test_sliding_base_fold_agrees_with_the_propulsion_study():
+    # With the base free to slide along x the frame also moves at V_par; the fold of the
+    # overwhirled branch lies in the propulsion study's bracket (folded at 0.70 omega_c,
+    # unfolded at 0.69); at omega_c the branch has the time-stepped V_par, chi and M.
+    ref = json.loads((DATA / "fig2_propulsion.json").read_text())
+    rod, params = _rod(30, base="axial")
+    d = rs.bifurcation_diagram(rod)
+    oc = params.omega_c_theory
+    lo, hi = ref["branch_unfolded_at"][1], ref["branch_lowest_folded"]
+    folds = [f for f in d.whirling.folds() if f.extension < 0]
+    assert len(folds) == 1 and lo * oc < folds[0].parameter < hi * oc
+    assert folds[0].velocity > 0
+    (point,) = [p for p in ref["branch"] if p["omega_ratio"] == 1.0]
+    w = d.whirling
+    upper = np.arange(len(w)) > folds[0].index
+    order = np.argsort(w.values[upper])
+    for name, key in (("velocity", "velocity"), ("chi", "chi"), ("base_torque", "torque")):
+        got = np.interp(point["omega"], w.values[upper][order], getattr(w, name)[upper][order])
+        assert got == pytest.approx(point[key], rel=0.01)
+    # the straight rod does not swim
+    np.testing.assert_allclose(d.twirling.velocity, 0.0, atol=1e-12)
