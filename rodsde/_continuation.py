@@ -269,7 +269,10 @@ class _Continuer:
                 refined = True
             except (RuntimeError, ValueError):
                 pass
-        point = at(s_star)
+        try:
+            point = at(s_star)
+        except RuntimeError:  # the corrector failed inside the step: report its end
+            point, refined = b, False
         return self.bifurcation(kind, point, index, a, b, refined)
 
     def bifurcation(self, kind, point: _Point, index, a, b, refined):

@@ -308,6 +308,14 @@ def test_diagram_at_n30_agrees_with_the_time_stepped_ladder():
                 values = values / 30
             got = np.interp(level["omega"], w.values[upper][order], values)
             assert got == pytest.approx(level[key], rel=0.01)
+    # the default `rodsde run` (1.2 omega_c, docs/running.md): chi 53.11, M 9930, R/L 0.09438
+    for name, value, factor in (
+        ("chi", 53.11, 1),
+        ("base_torque", 9930, 1),
+        ("end_radius", 0.09438, 30),
+    ):
+        got = np.interp(1.2 * oc, w.values[upper][order], getattr(w, name)[upper][order])
+        assert got / factor == pytest.approx(value, rel=0.01)
 
 
 def test_branch_command_writes_the_diagram(tmp_path, capsys):
