@@ -270,12 +270,18 @@ def build_parser() -> argparse.ArgumentParser:
         "velocity) (default clamped)",
     )
     branch.add_argument(
-        "--omega-range",
+        "--omega-min",
         type=_positive,
-        nargs=2,
-        default=(0.5, 1.3),
-        metavar=("LO", "HI"),
-        help="range of omega/omega_c (eq. 6), 0 < LO < HI (default 0.5 1.3)",
+        default=0.5,
+        metavar="W",
+        help="lower end of the range of omega/omega_c (eq. 6), > 0 (default 0.5)",
+    )
+    branch.add_argument(
+        "--omega-max",
+        type=_positive,
+        default=1.3,
+        metavar="W",
+        help="upper end of the range of omega/omega_c, > --omega-min (default 1.3)",
     )
     branch.add_argument(
         "--max-step",
@@ -384,9 +390,9 @@ def _critical(args) -> int:
 def _branch(args) -> int:
     import rodsde as rs
 
-    lo, hi = args.omega_range
+    lo, hi = args.omega_min, args.omega_max
     if not lo < hi:
-        raise ValueError(f"--omega-range: LO must be < HI, got {lo:g} {hi:g}.")
+        raise ValueError(f"--omega-max ({hi:g}) must be > --omega-min ({lo:g}).")
     params = rs.ReducedParameters.from_omega_ratio(
         args.bonds, args.persistence, 1.0, twist_ratio=args.twist_ratio
     )
@@ -402,7 +408,7 @@ def _branch(args) -> int:
         base=args.base,
         rotational_mobility=params.rotational_mobility,
         stretch_ratio=params.stretch_ratio,
-        omega_range=[lo, hi],
+        omega_ratio_range=[lo, hi],
     )
     os.makedirs(args.out, exist_ok=True)
     summary = rs.diagram_summary(diagram)

@@ -324,7 +324,8 @@ def test_branch_command_writes_the_diagram(tmp_path, capsys):
     from rodsde._cli import main
 
     out = tmp_path / "branch"
-    args = ["branch", "--bonds", "10", "--omega-range", "0.7", "1.25", "--out", str(out)]
+    args = ["branch", "--bonds", "10", "--omega-min", "0.7", "--omega-max", "1.25"]
+    args += ["--out", str(out)]
     assert main([*args, "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads((out / "bifurcations.json").read_text())
@@ -347,11 +348,11 @@ def test_branch_command_writes_the_diagram(tmp_path, capsys):
 def test_branch_command_refuses_a_bad_range(tmp_path, capsys):
     from rodsde._cli import main
 
-    assert main(["branch", "--bonds", "10", "--omega-range", "1.2", "0.8"]) == 1
+    assert main(["branch", "--bonds", "10", "--omega-min", "1.2", "--omega-max", "0.8"]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("rodsde branch: error: --omega-range") and "\n" not in err
+    assert err.startswith("rodsde branch: error: --omega-max") and "\n" not in err
     with pytest.raises(SystemExit):
-        main(["branch", "--omega-range", "0", "1"])
+        main(["branch", "--omega-min", "0"])
     assert "must be > 0" in capsys.readouterr().err
 
 
