@@ -1,6 +1,7 @@
 import json
 import pathlib
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -387,3 +388,26 @@ def test_sliding_base_fold_agrees_with_the_propulsion_study():
         assert got == pytest.approx(point[key], rel=0.01)
     # the straight rod does not swim
     np.testing.assert_allclose(d.twirling.velocity, 0.0, atol=1e-12)
+
+
+def test_drift_is_equivariant_under_rotations_about_x_in_the_transport_frame_only():
+    # The premise of a relative equilibrium: turning the positions about x with the
+    # co-rotating angles psi unchanged turns the drift. True for the transport reference
+    # (its normals turn with the rod), false for the lab reference n = t x z / |t x z|.
+    errors = {}
+    for frame in (rs.TransportFrame(), rs.LabFrame()):
+        rod = rs.Rod(n_bonds=6, bend_modulus=40.0, twist_modulus=70.0, drive=2.0, frame=frame)
+        y = np.array(rs.twirling_state(rod, rs.arc(rod, 1.0, azimuth=0.3)))
+        y[-6:] += 0.3 * np.arange(6)
+        c, s = np.cos(0.7), np.sin(0.7)
+        turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        turned = y.copy()
+        turned[:21] = (y[:21].reshape(-1, 3) @ turn.T).ravel()
+        f = eqx.filter_jit(lambda r, z: r.drift(0.0, z))
+        drift = np.asarray(f(rod, jnp.asarray(y)))
+        expected = drift.copy()
+        expected[:21] = (drift[:21].reshape(-1, 3) @ turn.T).ravel()
+        got = np.asarray(f(rod, jnp.asarray(turned)))
+        errors[type(frame).__name__] = np.max(np.abs(got - expected)) / np.max(np.abs(drift))
+    assert errors["TransportFrame"] < 1e-12
+    assert errors["LabFrame"] > 1e-2
