@@ -24,12 +24,35 @@ from ._base import (
     ClampedBase as ClampedBase,
     FreeBase as FreeBase,
 )
+from ._bifurcation import (
+    bifurcation_diagram as bifurcation_diagram,
+    BifurcationDiagram as BifurcationDiagram,
+    hopf_branch as hopf_branch,
+    HopfDirection as HopfDirection,
+)
+from ._branch_parameters import (
+    AbstractParameter as AbstractParameter,
+    DriveFrequency as DriveFrequency,
+    ExternalForce as ExternalForce,
+    PersistenceRatio as PersistenceRatio,
+    TwistRatio as TwistRatio,
+)
 from ._brownian import StepBrownianPath as StepBrownianPath
+from ._continuation import (
+    BifurcationPoint as BifurcationPoint,
+    Branch as Branch,
+    continuation as continuation,
+)
 from ._convergence import (
     convergence as convergence,
     log_slope as log_slope,
     thermal_endpoints as thermal_endpoints,
     WEAK_OBSERVABLES as WEAK_OBSERVABLES,
+)
+from ._diagram import (
+    diagram_dataset as diagram_dataset,
+    diagram_summary as diagram_summary,
+    plot_diagram as plot_diagram,
 )
 from ._drive import (
     AbstractDrive as AbstractDrive,
@@ -120,6 +143,11 @@ from ._ramp import (
     RampRun as RampRun,
     run_ramps as run_ramps,
     transition_statistics as transition_statistics,
+)
+from ._relative_equilibrium import (
+    co_rotating_spectrum as co_rotating_spectrum,
+    relative_equilibrium as relative_equilibrium,
+    RelativeEquilibrium as RelativeEquilibrium,
 )
 from ._rod import Rod as Rod
 from ._run import (
