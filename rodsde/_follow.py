@@ -99,8 +99,9 @@ def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float |
     """Rotation rate of the frame a zero-temperature chunk starting at (t, y) is solved in:
     the instantaneous crankshaft frequency once R/L > `turn_when`, else 0 (the lab); 0 for
     a rod with intrinsic curvature, whose dynamics is not invariant under rotations about
-    x."""
-    if turn_when is None or np.any(np.asarray(rod.intrinsic_strain)[:2] != 0):
+    x, or for a rod whose reference frame does not turn with it (`LabFrame`)."""
+    curved = np.any(np.asarray(rod.intrinsic_strain)[:2] != 0)
+    if turn_when is None or curved or not rod.frame.turns_about_x:
         return 0.0
     radius, chi = _radius_and_chi(rod, jnp.asarray(t, dtype=float), jnp.asarray(y, dtype=float))
     if float(radius) / rod.n_bonds <= turn_when:

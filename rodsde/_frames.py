@@ -18,6 +18,7 @@ which is the paper's e1 + i e2 = exp(-i theta) (n + i b). Two references are off
 """
 
 import abc
+from typing import ClassVar
 
 import equinox as eqx
 import jax
@@ -116,7 +117,13 @@ def _perpendicular(t):
 
 
 class AbstractFrame(eqx.Module):
-    """A reference normal n_k(t_1, ..., t_N) for every bond."""
+    """A reference normal n_k(t_1, ..., t_N) for every bond.
+
+    `turns_about_x`: whether the normals of a rod turned about the x axis are its
+    normals turned likewise. Only then are the twist angles, and so the rod's dynamics,
+    unchanged by a turn about x, which solves in a turning frame rely on."""
+
+    turns_about_x: ClassVar[bool]
 
     @abc.abstractmethod
     def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
@@ -148,8 +155,12 @@ class AbstractFrame(eqx.Module):
 class TransportFrame(AbstractFrame):
     """Space-parallel-transported (Bishop) reference, started from y^ on the x^ axis.
 
-    Singularity-free for every tangent direction; has zero reference twist.
+    Singularity-free for every tangent direction; has zero reference twist. A turn of
+    the rod about x shifts every angle theta_k by the same amount, which leaves the
+    twist and the dynamics unchanged (`turns_about_x`).
     """
+
+    turns_about_x: ClassVar[bool] = True
 
     def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
         # n_k = R_k ... R_1 y^ with R_k the minimal rotation from t_{k-1} to t_k
@@ -194,8 +205,11 @@ class LabFrame(AbstractFrame):
     """The paper's laboratory reference n = t x z^ / |t x z^|.
 
     Undefined where a tangent is parallel to z^: use only for shapes that stay away from
-    the z axis, e.g. to compare with the paper's formulation.
+    the z axis, e.g. to compare with the paper's formulation. Tied to z^, so a rod
+    turned about x has other twist angles and another drift: no turning frames.
     """
+
+    turns_about_x: ClassVar[bool] = False
 
     def normals(self, t: Float[Array, "bonds 3"]) -> Float[Array, "bonds 3"]:
         ez = jnp.zeros(3, t.dtype).at[2].set(1.0)

@@ -104,9 +104,10 @@ def drift_with_stiff_jacobian(t, y, rod: Rod, frame_rotation=0.0):
     the Jacobian, and 20 coloured JVPs cost a quarter of one JVP per coordinate. Not
     for computing sensitivities (derivatives in t and in the rod are dropped).
 
-    The rotating frame is exact for every rod without intrinsic curvature: the energy,
-    the mobility, the base constraint and the twist kinematics are invariant under
-    rotations about x, so only the bead velocities change, by -Omega x_hat cross r."""
+    The rotating frame is exact for every rod without intrinsic curvature whose
+    reference frame turns with it (`TransportFrame`): the energy, the mobility, the base
+    constraint and the twist kinematics are then invariant under rotations about x, so
+    only the bead velocities change, by -Omega x_hat cross r."""
     return rod.drift(t, y) - _frame_velocity(rod, y, frame_rotation)
 
 

@@ -160,7 +160,8 @@ def solve_deterministic(
       (rad/tau0), aligned with the lab at `ts[0]`; the saved states are in the lab.
       At the crankshaft frequency chi an overwhirling rod is nearly at rest in that
       frame, and the solver's steps grow by an order of magnitude. Rods without
-      intrinsic curvature only (the dynamics must be invariant under rotations about x).
+      intrinsic curvature, with a `TransportFrame`, only (the dynamics must be invariant
+      under rotations about x).
     """
     rotation = jnp.asarray(frame_rotation, dtype=float)
     if not isinstance(rotation, jax.core.Tracer):
@@ -176,6 +177,12 @@ def solve_deterministic(
                 "frame_rotation must be 0 for a rod with intrinsic curvature "
                 "(intrinsic_strain[:2] != 0): its dynamics is not invariant under "
                 "rotations about x."
+            )
+        if float(rotation) != 0 and not rod.frame.turns_about_x:
+            raise ValueError(
+                f"frame_rotation must be 0 for a rod with {type(rod.frame).__name__}: its "
+                "twist angles are not invariant under rotations about x (use "
+                "TransportFrame)."
             )
     tolerances = []
     for name, given in (("rtol", rtol), ("atol", atol)):

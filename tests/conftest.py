@@ -1,5 +1,7 @@
 import gc
 import os
+import shutil
+import tempfile
 
 
 # The suite's time is mostly XLA:CPU compilation. Without the fusion emitters an
@@ -16,6 +18,28 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+_CACHE = "RODSDE_TEST_COMPILATION_CACHE"
+
+
+def pytest_configure(config):
+    # One persistent compilation cache per test session, shared by the xdist workers
+    # (they inherit the variable from the controller, which removes the folder at the
+    # end): a program compiled by one worker, or dropped by `jax.clear_caches` below,
+    # is loaded instead of compiled again. Programs with host callbacks are not cached.
+    if _CACHE not in os.environ:
+        os.environ[_CACHE] = tempfile.mkdtemp(prefix="rodsde-test-jax-")
+        config._rodsde_cache_owner = True
+    jax.config.update("jax_compilation_cache_dir", os.environ[_CACHE])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    # A size limit turns on the cache's file lock, so the workers never read a
+    # half-written entry.
+    jax.config.update("jax_compilation_cache_max_size", 4 * 2**30)
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "_rodsde_cache_owner", False):
+        shutil.rmtree(os.environ.pop(_CACHE), ignore_errors=True)
 
 
 @pytest.fixture

@@ -107,11 +107,16 @@ def load_study(name):
 
 @contextlib.contextmanager
 def count_compiles():
-    """Collects the durations of the XLA backend compilations run inside the block."""
+    """Collects the durations of the programs compiled inside the block, by XLA or
+    loaded from the persistent compilation cache (the test session keeps one)."""
     compiles = []
+    events = (
+        "/jax/core/compile/backend_compile_duration",
+        "/jax/compilation_cache/cache_retrieval_time_sec",
+    )
 
     def listen(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
+        if event in events:
             compiles.append(duration)
 
     jax.monitoring.register_event_duration_secs_listener(listen)

@@ -40,6 +40,16 @@ def test_rotating_frame_refuses_intrinsic_curvature():
         rs.solve_deterministic(rod, rs.straight(rod), jnp.array([0.0, 1.0]), frame_rotation=2.0)
 
 
+def test_rotating_frame_refuses_the_lab_frame():
+    # n = t x z^ is tied to z^: a turned rod has other twist angles, so the turning frame
+    # would not be exact; follow stays in the lab for such a rod.
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, frame=rs.LabFrame())
+    y0 = rs.arc(rod, 1.0)
+    with pytest.raises(ValueError, match="frame_rotation must be 0 for a rod with LabFrame"):
+        rs.solve_deterministic(rod, y0, jnp.array([0.0, 1.0]), frame_rotation=2.0)
+    assert rs.frame_rate(rod, 0.0, y0, 0.0) == 0.0
+
+
 def test_rotating_frame_gives_the_lab_trajectory(getkey):
     # The dynamics is invariant under rotations about the axis, so integrating in a
     # frame turning at any rate and turning back reproduces the lab-frame solution.

@@ -141,7 +141,8 @@ def _quadratic(rod, cov, rows):
     return total
 
 
-@pytest.mark.parametrize("scheme", ["implicit", pytest.param("explicit", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("scheme", ["implicit", "explicit"])
 def test_slow_observables_at_the_offered_step(getkey, scheme):
     # Undriven clamped chain, N = 6, L_p/L = 100, at the step `choose_thermal_step` offers
     # (implicit: 1/omega_c, 15 x the explicit limit here; explicit: half the limit).
