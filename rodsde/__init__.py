@@ -107,6 +107,8 @@ from ._protocol import (
     RunToStop as RunToStop,
     ThermalHold as ThermalHold,
 )
+from ._protocol_growth import GrowthRun as GrowthRun
+from ._protocol_ramp import ThermalRamp as ThermalRamp
 from ._provenance import provenance as provenance, save_json as save_json
 from ._ramp import (
     fold_unfold as fold_unfold,

@@ -19,7 +19,7 @@ from ._follow import follow, StopRule
 from ._parameters import check, RunParameters
 from ._run import choose_thermal_step
 from ._states import classify, FOLD_EXTENSION, OVERWHIRLING, TWIRLING
-from ._steady import SteadyRun, sweep as steady_sweep
+from ._steady import steady_point, SteadyRun
 
 
 __all__ = ["AbstractProtocol", "RunToStop", "ThermalHold", "Ladder", "Output", "TIME_UNITS"]
@@ -372,6 +372,11 @@ class Ladder(AbstractProtocol):
 
     - `chunk_time` (in `time_unit`), `chunks`, `max_chunks`, `tolerance`,
       `saves_per_chunk`: as in `rodsde.SteadyRun` and `rodsde.steady_point`.
+    - `restart_alpha` (rad; `param="omega_ratio"` only): a level that would start from
+      a twirling rod (the level before ended twirling, `rodsde.classify`) starts
+      instead, at t = 0, from the arc of that angle with the twirling twist profile at
+      its drive, since without noise a straight rod never leaves twirling; only on the
+      first `restart_levels` levels (default: all).
 
     Outputs along a dimension `level` (with the coordinate `param`): `state`
     (`rodsde.classify` of the mean extension and R/L), `chi` (rad/tau0), `torque`
@@ -387,6 +392,8 @@ class Ladder(AbstractProtocol):
     max_chunks: int | None = None
     tolerance: float = 1e-4
     saves_per_chunk: int = 50
+    restart_alpha: float | None = None
+    restart_levels: int | None = None
     kind = "ladder"
 
     def __post_init__(self):
@@ -405,6 +412,12 @@ class Ladder(AbstractProtocol):
         _positive("tolerance", self.tolerance)
         _count("saves_per_chunk", self.saves_per_chunk)
         _time_unit(self.time_unit)
+        if self.restart_alpha is not None:
+            check("alpha", self.restart_alpha)
+            if self.param != "omega_ratio":
+                raise ValueError("restart_alpha needs param = 'omega_ratio'.")
+        if self.restart_levels is not None:
+            _count("restart_levels", self.restart_levels, 0)
 
     def outputs(self):
         def level(dtype, units, name):
@@ -437,21 +450,26 @@ class Ladder(AbstractProtocol):
     def _one(self, point: RunParameters) -> dict:
         rod = point.rod()
         scale = _time_scale(self.time_unit, point)
-        run = SteadyRun(rod, point.initial_state(rod), self.chunk_time * scale,
-                        self.saves_per_chunk)  # fmt: skip
+        chunk_time = self.chunk_time * scale
+        run = SteadyRun(rod, point.initial_state(rod), chunk_time, self.saves_per_chunk)
         if self.param == "omega_ratio":
             omega_c = point.reduced().omega_c_theory
             values, name = [r * omega_c for r in self.levels], "omega"
         else:
             values, name = list(self.levels), "force"
-        levels, _ = steady_sweep(
-            run,
-            values,
-            param=name,
-            chunks=self.chunks,
-            max_chunks=self.max_chunks,
-            tolerance=self.tolerance,
-        )
+        restart = len(self.levels) if self.restart_levels is None else self.restart_levels
+        levels = []
+        for k, (ratio, value) in enumerate(zip(self.levels, values)):
+            if self.restart_alpha is not None and k < restart and k > 0:
+                last = levels[-1]
+                if classify(last["extension"], last["end_radius_over_length"]) == TWIRLING:
+                    arc = dataclasses.replace(
+                        point, omega_ratio=ratio, shape="twirling_arc", alpha=self.restart_alpha
+                    )
+                    rod = arc.rod()
+                    run = SteadyRun(rod, arc.initial_state(rod), chunk_time, self.saves_per_chunk)
+            run.set(**{name: value})
+            levels.append(steady_point(run, self.chunks, self.max_chunks, self.tolerance))
         states = [classify(p["extension"], p["end_radius_over_length"]) for p in levels]
         out = {"state": np.array(states, dtype=object)}
         for key in ("chi", "torque", "velocity", "end_radius_over_length", "extension"):
@@ -460,6 +478,3 @@ class Ladder(AbstractProtocol):
             out[key] = np.array([p[key] for p in levels], dtype=bool)
         out["steps"] = np.array([p["steps"] for p in levels], dtype=np.int64)
         return out
-
-
-PROTOCOLS = {p.kind: p for p in (RunToStop, ThermalHold, Ladder)}

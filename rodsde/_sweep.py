@@ -29,12 +29,16 @@ import numpy as np
 import xarray as xr
 
 from ._grid import Grid
-from ._protocol import AbstractProtocol, PROTOCOLS
+from ._protocol import AbstractProtocol, Ladder, RunToStop, ThermalHold
+from ._protocol_growth import GrowthRun
+from ._protocol_ramp import ThermalRamp
 from ._provenance import provenance
 from ._store import DONE, FAILED, open_sweep, PENDING, SweepStore
 
 
 __all__ = ["SweepSpec", "load_spec", "run_sweep", "SweepProgress"]
+
+PROTOCOLS = {p.kind: p for p in (RunToStop, ThermalHold, Ladder, ThermalRamp, GrowthRun)}
 
 
 def _floats(cls, fields: dict) -> dict:
@@ -54,11 +58,12 @@ def _floats(cls, fields: dict) -> dict:
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
     """A sweep: the `grid` of points (`rodsde.Grid`) and the `protocol` run at each
-    (`rodsde.RunToStop`, `rodsde.ThermalHold` or `rodsde.Ladder`).
+    (`rodsde.RunToStop`, `rodsde.ThermalHold`, `rodsde.Ladder`, `rodsde.ThermalRamp` or
+    `rodsde.GrowthRun`).
 
     - `name`: a label, kept in the store.
     - `batch`: at most this many points of equal shape go to a worker together, as one
-      vmapped ensemble (thermal holds only; 1 sends points one by one).
+      vmapped ensemble (thermal holds and ramps only; 1 sends points one by one).
 
     Every point is checked against the protocol here, before anything runs. `hash`
     identifies the spec: a store made by another spec is refused.
@@ -249,7 +254,7 @@ def compute(protocol: AbstractProtocol, points: list, cache: str | None = None) 
 
 
 @contextlib.contextmanager
-def _client(workers: int | None, scheduler: str | None, timeout: float, env: dict):
+def _client(workers: int | None, scheduler: str | None, timeout: float, env: dict, processes: bool):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -268,10 +273,10 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,
-            processes=True,
+            processes=processes,
             dashboard_address=None,
             silence_logs=logging.ERROR,
-            env=env,
+            **({"env": env} if processes else {}),
         ) as cluster,
         Client(cluster) as client,
     ):
@@ -298,6 +303,7 @@ def run_sweep(
     progress: Callable[[SweepProgress], None] | None = None,
     connect_timeout: float = 10.0,
     compilation_cache: str | None = None,
+    processes: bool = True,
 ) -> xr.Dataset:
     """Run every point of `spec` not yet in the store at `store` and return the whole
     sweep (`open_sweep`).
@@ -313,6 +319,9 @@ def run_sweep(
       compiling them (~8 s instead of ~25 s for the first point at N = 6 here); the
       local workers then run with `EQX_ON_ERROR=nan` (set it on a cluster's workers
       for the same effect).
+    - `processes=False`: the local workers are threads of this process instead; they
+      start at once and share its compiled programs (for small sweeps and tests;
+      `compilation_cache` is then not used).
 
     The store is made on the first run and is continued by later ones (a store made by
     another spec is refused, untouched). Each point is written as soon as it finishes.
@@ -333,9 +342,11 @@ def run_sweep(
     # (XLA:CPU logs two spurious lines at ERROR level for every program it loads from
     # the cache, "+prefer-no-gather is not supported on the host", hence the log level.)
     env = {}
+    if not processes and scheduler is None:
+        compilation_cache = None  # the workers are this process: leave its settings alone
     if compilation_cache is not None:
         env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
-    with _client(workers, scheduler, connect_timeout, env) as client:
+    with _client(workers, scheduler, connect_timeout, env, processes) as client:
         from distributed import as_completed
 
         st = SweepStore.open_or_create(store, spec)
@@ -374,7 +385,8 @@ def run_sweep(
                     progress(
                         SweepProgress(
                             labels=spec.grid.labels(index),
-                            outcome=error or (str(state) if np.ndim(state) == 0 else "done"),
+                            outcome=error
+                            or ("done" if state is None or np.ndim(state) else str(state)),
                             failed_point=error is not None,
                             done=done,
                             failed=failed,

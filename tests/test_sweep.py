@@ -134,11 +134,17 @@ def test_a_killed_worker_does_not_stop_the_sweep(reference, spec_path, cache, cl
         pids = list(client.run(os.getpid).values())
 
     def kill_when_started():
-        # As soon as the first point is in, kill a worker in the middle of its next.
+        # As soon as the first point is in, kill the worker that computed it, in the
+        # middle of its next.
         while not killed:
-            if os.path.exists(store) and (rs.open_sweep(store).status == 1).any():
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
+            if os.path.exists(store):
+                ds = rs.open_sweep(store)
+                done = ds.provenance.values[ds.status.values == 1]
+                if len(done):
+                    pid = json.loads(str(done[0]))["pid"]
+                    assert pid in pids
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
             time.sleep(0.02)
 
     killer = threading.Thread(target=kill_when_started, daemon=True)
@@ -152,7 +158,8 @@ def test_a_killed_worker_does_not_stop_the_sweep(reference, spec_path, cache, cl
     assert (ds.status == 1).all()
     xr.testing.assert_identical(_physics(ds), _physics(reference[1]))
     records = {json.loads(str(p))["pid"] for p in ds.provenance.values.ravel()}
-    assert len(records) >= 2  # the killed worker's successor took over
+    # the killed worker's points went to the other worker or to its successor
+    assert killed[0] in records and len(records) >= 2
 
 
 def _killed_and_resumed(spec_path, store, cache, *options):
@@ -244,7 +251,7 @@ def test_bad_specs_are_refused_with_one_line(text, message, tmp_path):
 @pytest.mark.parametrize(
     "protocol, message",
     [
-        ("kind = 'walk'", "kind must be one of run, hold, ladder, got 'walk'"),
+        ("kind = 'walk'", "kind must be one of run, hold, ladder, ramp, growth, got 'walk'"),
         ("kind = 'run'\nt_max = 10.0\nchunk_time = 5.0\nspeed = 2", "unknown field 'speed'"),
         ("kind = 'run'\nt_max = 0.0\nchunk_time = 5.0", "t_max must be finite and > 0"),
         ("kind = 'hold'\nt_end = 1.0", "the hold protocol is thermal: temperature must be > 0"),
@@ -303,3 +310,10 @@ def test_the_command_prints_one_line_for_bad_input(spec_path, tmp_path):
         "rodsde sweep: error: axis alpha is empty; give it at least one value."
     )
     assert not (tmp_path / "bad.zarr").exists()
+
+
+def test_a_ladder_restarts_only_in_omega():
+    with pytest.raises(ValueError, match="restart_alpha needs param = 'omega_ratio'"):
+        rs.Ladder([1.0], 1.0, 2, param="external_force", restart_alpha=0.02)
+    with pytest.raises(ValueError, match="alpha must be in"):
+        rs.Ladder([1.0], 1.0, 2, restart_alpha=4.0)
