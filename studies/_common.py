@@ -1,11 +1,15 @@
-"""What every study script shares: its command line, its figure backend and its outputs.
+"""What every study script shares: its command line, its figure backend, how it runs
+its sweeps and its outputs.
 
 Each study writes `<name>.json` (with provenance, `rodsde.save_json`) and `<name>.png` to
-its `--out` folder.
+its `--out` folder; the runs of a study are sweeps (`rodsde.run_sweep`) stored in
+`<out>/<sweep>.zarr` (or in the folder `--store`), continued where they stopped when the
+study is run again.
 """
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -16,17 +20,82 @@ import rodsde as rs
 OUT = os.path.join("docs", "studies", "data")
 
 
-def parser(doc: str, paper: bool = False) -> argparse.ArgumentParser:
+@dataclasses.dataclass(frozen=True)
+class Execution:
+    """Where a study's sweeps run (`rodsde.run_sweep`): `workers` local worker processes
+    (default one per core), or the Dask `scheduler` at that address, or with `threads`
+    local worker threads of this process (the default of `--quick`); `store`, the folder
+    of the sweeps' zarr stores (default the study's `--out`)."""
+
+    workers: int | None = None
+    scheduler: str | None = None
+    store: str | None = None
+    threads: bool = False
+
+
+def parser(doc: str, paper: bool = False, sweep: bool = False) -> argparse.ArgumentParser:
     """An argument parser described by the first line of `doc`, with `--quick` (the small
-    test version), `--out` (the output folder) and, with `paper`, `--paper-protocol`."""
+    test version), `--out` (the output folder), with `sweep` the sweep's `--workers`,
+    `--scheduler`, `--store` and `--threads` (`execution`) and, with `paper`,
+    `--paper-protocol`."""
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small, fast version (tests)")
     p.add_argument("--out", default=OUT, help=f"output folder (default {OUT})")
+    if sweep:
+        _sweep_options(p)
     if paper:
         p.add_argument(
             "--paper-protocol", action="store_true", help="the paper's 1e7-step holds (long)"
         )
     return p
+
+
+def _sweep_options(p):
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler to use instead")
+    p.add_argument("--store", help="folder of the sweeps' zarr stores (default: --out)")
+    p.add_argument(
+        "--threads", action="store_true", help="workers as threads of this process (--quick)"
+    )
+
+
+def execution(args: argparse.Namespace) -> Execution:
+    """The `Execution` the command line asks for."""
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"--workers must be >= 1, got {args.workers}")
+    return Execution(args.workers, args.scheduler, args.store, args.threads)
+
+
+def sweep(spec, out: str, name: str, quick: bool, how: Execution | None = None, **kwargs):
+    """Run `spec` (a `rodsde.SweepSpec`) as `how` says into the store `<name>.zarr` in
+    `how.store` or `out` and return the dataset (`rodsde.run_sweep`); the quick version
+    runs on one worker thread unless `how` names workers or a scheduler. Points that
+    failed are computed again; one that fails again raises, naming its error."""
+    how = how or Execution()
+    local = how.workers is None and how.scheduler is None
+    threads = how.threads or (quick and local)
+    folder = how.store or out
+    os.makedirs(folder, exist_ok=True)
+    ds = rs.run_sweep(
+        spec,
+        os.path.join(folder, f"{name}.zarr"),
+        workers=1 if threads and how.workers is None else how.workers,
+        scheduler=how.scheduler,
+        retry_failed=True,
+        processes=not threads,
+        compilation_cache=os.environ.get("RODSDE_COMPILATION_CACHE"),
+        progress=_progress,
+        **kwargs,
+    )
+    failed = ds.error.values[ds.status.values == 2]
+    if len(failed):
+        raise RuntimeError(f"{len(failed)} points of {name} failed, the first: {failed[0]}")
+    return ds
+
+
+def _progress(p):
+    print(f"  [{p.done + p.failed}/{p.total}] {p.labels}: {p.outcome} ({p.wall_s:.1f} s)",
+          flush=True)  # fmt: skip
 
 
 def protocol(args: argparse.Namespace) -> str:
@@ -36,10 +105,11 @@ def protocol(args: argparse.Namespace) -> str:
     return "quick" if args.quick else "default"
 
 
-def main(doc: str, run: Callable[..., dict], argv=None) -> dict:
-    """The command line of a study with only `--quick` and `--out`: `run(quick, out)`."""
-    args = parser(doc).parse_args(argv)
-    return run(args.quick, args.out)
+def main(doc: str, run: Callable[..., dict], argv=None, sweep: bool = False) -> dict:
+    """The command line of a study without options of its own: `run(quick, out)`, with
+    `sweep` `run(quick, out, execution(args))`."""
+    args = parser(doc, sweep=sweep).parse_args(argv)
+    return run(args.quick, args.out, *([execution(args)] if sweep else []))
 
 
 def pyplot():

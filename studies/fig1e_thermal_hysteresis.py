@@ -10,11 +10,13 @@ step, rad/tau0), M (base torque, k_BT), R/L and the extension (x_end - x_base)/L
 level is overwhirled when that mean extension is below `rodsde.FOLD_EXTENSION` (the free
 end has swung back behind the base); the `rodsde.classify` label of the means is
 recorded too (`rodsde.hysteresis_levels`; the loop's transitions and coexistence window
-are `rodsde.hysteresis_loop`). The seeds run side by side (`rodsde.run_ensemble`).
+are `rodsde.hysteresis_loop`). The seeds are the points of a sweep (`rodsde.ThermalRamp`,
+`rodsde.run_sweep`), run side by side as one vmapped batch and stored in
+`<out>/fig1e_thermal_hysteresis.zarr`.
 
     python studies/fig1e_thermal_hysteresis.py            # N = 30, L_p/L = 1e3, 2 seeds
     python studies/fig1e_thermal_hysteresis.py --quick    # N = 10 (tests)
-    python studies/fig1e_thermal_hysteresis.py --paper-protocol   # 1e7-step holds
+    python studies/fig1e_thermal_hysteresis.py --paper-protocol --workers 2
 
 Writes fig1e_thermal_hysteresis.png and .json to --out.
 """
@@ -24,7 +26,6 @@ import json
 import time
 
 import _common
-import jax
 import numpy as np
 
 import rodsde as rs
@@ -70,31 +71,40 @@ def preset(name: str) -> Config:
     raise ValueError(f"unknown preset {name!r}")
 
 
-def sweep(config: Config, progress=print) -> tuple[rs.Ramp, list[rs.MemberRun]]:
-    """Integrate the loop (a `rodsde.Ramp` through the levels up, then down), every seed a
-    member of one `rodsde.run_ensemble`; a seed whose state stops being finite keeps its
-    frames up to there."""
-    levels = config.up + config.down
-    n, ratio = config.n_bonds, config.persistence_ratio
-    ramp = rs.Ramp(n, ratio, levels, config.hold_steps, dt_omega=DT_OMEGA)
-    keys = jax.random.split(jax.random.PRNGKey(0), config.seeds)
-    return ramp, rs.run_ensemble(
-        [ramp.member(key=key) for key in keys],
-        chunk_steps=config.chunk_steps,
-        save_every=config.save_every,
-        progress=progress,
-    )
+def spec(config: Config) -> rs.SweepSpec:
+    """The loop (a `rodsde.ThermalRamp` through the levels up, then down) at every seed,
+    the seeds one vmapped batch."""
+    grid = rs.Grid(
+        axes=dict(seed=list(range(config.seeds))),
+        fixed=dict(bonds=config.n_bonds, persistence=config.persistence_ratio,
+                   temperature=1.0, shape="twirling"),
+    )  # fmt: skip
+    ramp = rs.ThermalRamp(
+        config.hold_steps, config.chunk_steps, config.save_every,
+        levels=config.up + config.down, dt_omega=DT_OMEGA,
+    )  # fmt: skip
+    return rs.SweepSpec(grid, ramp, name="fig1e_thermal_hysteresis", batch=config.seeds)
 
 
-def run(quick: bool, out: str, protocol: str | None = None, config: Config | None = None) -> dict:
+def run(
+    quick: bool,
+    out: str,
+    protocol: str | None = None,
+    config: Config | None = None,
+    how: _common.Execution | None = None,
+) -> dict:
     """Run the sweep (`protocol`: "quick", "default" or "paper"), write the JSON and PNG to
     `out`, return the JSON's content. The explicit limit is `rodsde.max_stable_step`, in
-    quick mode its twist-mode estimate (`rodsde.step_report`)."""
+    quick mode its twist-mode estimate (`rodsde.step_report`). A seed whose state stops
+    being finite keeps its frames up to there."""
     protocol = protocol or ("quick" if quick else "default")
     config = config or preset(protocol)
     wall = time.perf_counter()
-    ramp, runs = sweep(config)
+    sweep = spec(config)
+    ds = _common.sweep(sweep, out, sweep.name, quick, how)
     wall_runs = time.perf_counter() - wall
+    ramp_runs = sweep.protocol.ramp_runs(ds, sweep.grid)
+    ramp, runs = ramp_runs[0].ramp, [r.run for r in ramp_runs]
     rows = rs.hysteresis_levels(runs, ramp, len(config.up))
     first = runs[0].observables
     step = rs.step_report(ramp.rod(), ramp.dt, estimate=protocol == "quick")
@@ -163,8 +173,8 @@ def plot(result: dict, path: str):
 
 
 def main(argv=None):
-    args = _common.parser(__doc__, paper=True).parse_args(argv)
-    result = run(args.quick, args.out, _common.protocol(args))
+    args = _common.parser(__doc__, paper=True, sweep=True).parse_args(argv)
+    result = run(args.quick, args.out, _common.protocol(args), how=_common.execution(args))
     print(json.dumps(dict(loop=result["loop"], wall_time_s=result["wall_time_s"]), indent=1))
 
 

@@ -4,22 +4,23 @@ Thermal rods (k_BT = 1, clamped base, Rotne-Prager, C/A = 2) start in the twirli
 at omega_0 below the transition; omega is raised by omega_c/100 (eq. 6) every hold of
 `hold_steps` steps. omega* is the drive of the level during which the rod first folds
 over: the free end's extension (x_end - x_base)/L, averaged over `fold_window` saved
-frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) run is a `rodsde.Ramp`;
-the ramps share one compiled, vmapped integrator (`LinearlyImplicitEulerMaruyama`,
-dt = DT_OMEGA / omega_c) in a fixed number of slots, and a slot whose rod has folded (and
-run `after_steps` more) takes the next ramp (`rodsde.run_ramps`). Reduced units: lengths
-a, times tau0, frequencies 1/tau0, torques k_BT.
+frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) run is a point of a
+sweep (`rodsde.ThermalRamp`, `rodsde.run_sweep`; one sweep per hold, stored in
+`<out>/fig1f_transition_frequency_hold<steps>.zarr`); a batch of `slots` ramps shares
+one compiled, vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA /
+omega_c) on a worker, and a slot whose rod has folded (and run `after_steps` more) takes
+the next ramp of its batch (`rodsde.run_ramps`). Reduced units: lengths a, times tau0,
+frequencies 1/tau0, torques k_BT.
 
     python studies/fig1f_transition_frequency.py                    # N = 30, 4 stiffnesses
     python studies/fig1f_transition_frequency.py --quick            # N = 10 (tests)
-    python studies/fig1f_transition_frequency.py --paper-protocol   # 1e7-step holds
+    python studies/fig1f_transition_frequency.py --paper-protocol --scheduler tcp://HOST:8786
 
 Writes fig1f_transition_frequency.png and .json to --out.
 """
 
 import dataclasses
 import json
-import math
 import time
 
 import _common
@@ -33,7 +34,6 @@ STEP = 0.01  # omega raised by STEP * omega_c per hold, as in the paper
 # Bead-model omega_c (linear stability at T = 0) over eq. (6), from
 # studies/omega_c_convergence.py; used when `compute_omega_c` is off (quick mode).
 MODEL_OMEGA_C_RATIO = {10: 1.0925, 15: 1.0423, 20: 1.0220, 30: 1.0048}
-SOLVERS = {False: rs.LinearlyImplicitEulerMaruyama, True: rs.GeometricEulerMaruyama}  # explicit?
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,20 +44,17 @@ class Config:
     - `jobs`: the ramps (`rodsde.Ramp`s of `n_bonds` bonds and `levels` levels).
     - `chunk_steps`: steps per compiled call; holds are whole numbers of chunks.
     - `save_every`: steps between saved frames.
-    - `slots`: trajectories integrated side by side (the vmapped batch).
+    - `slots`: ramps sent to a worker together and integrated side by side there (the
+      vmapped batch).
     - `levels`: length of every ramp; a job that has not folded by then is censored.
     - `after_steps`: steps run after the fold is detected (for the time series).
     - `compute_omega_c`: compute the bead model's T = 0 omega_c (else the table).
     - `series_ratio`: the L_p/L whose chi(t), omega(t) go in panels (f-2), (f-3).
     - `fold_window`: saved frames over which the extension is smoothed for the fold test.
-    - `explicit`: `GeometricEulerMaruyama` instead of `LinearlyImplicitEulerMaruyama`.
-    - `refine`: the solver steps at dt / refine, every step count above multiplied by
-      refine (the same holds, chunks and frames in time), for comparing schemes and
-      steps.
-    - `max_displacement`: if > 0, a stiffness whose step would move a free bead by more
-      than `max_displacement` (a) per step, sqrt(2 mu0 k_BT dt), runs with `refine`
-      raised until it does not (the bias of large thermal displacements, see
-      `rodsde.choose_thermal_step`).
+    - `explicit` (`GeometricEulerMaruyama` instead of `LinearlyImplicitEulerMaruyama`),
+      `refine` (steps of dt / refine, for comparing schemes and steps) and
+      `max_displacement` (a; refine raised where a step would move a free bead further,
+      the bias of large thermal displacements): as in `rodsde.ThermalRamp`.
     """
 
     jobs: tuple[rs.Ramp, ...]
@@ -103,9 +100,8 @@ def preset(name: str) -> Config:
             + _jobs(30, 40, [(10.0, 0.84)], 4, 4000, first_seed=100)
         )
     if name == "paper":
-        # 1e7 steps per hold at the paper's step, taken as 1e-3 / (L_p/L) tau0 (1e-4 at
-        # L_p/L = 10, 1e-6 at 1e3): 1e4/(L_p/L) tau0 = 8900/omega_c, i.e. 11125 steps
-        # of dt = 0.8/omega_c.
+        # 1e7 steps per hold at the paper's step, 1e-3/(L_p/L) tau0: 1e4/(L_p/L) tau0 =
+        # 8900/omega_c, i.e. 11125 steps of dt = 0.8/omega_c.
         ratios = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1000.0]
         jobs = _jobs(30, 80, [(r, 0.50) for r in ratios], 16, 11125)
         jobs += _jobs(30, 80, [(10.0, 0.70)], 16, 3 * 11125, first_seed=100)
@@ -116,32 +112,39 @@ def preset(name: str) -> Config:
     raise ValueError(f"unknown preset {name!r}")
 
 
+def ramp_protocol(config: Config, hold_steps: int) -> rs.ThermalRamp:
+    """The ramps of `config` with holds of `hold_steps` steps, as a sweep protocol."""
+    return rs.ThermalRamp(
+        hold_steps, config.chunk_steps, config.save_every, step=STEP, count=config.levels,
+        dt_omega=DT_OMEGA, stop_on_fold=True, fold_window=config.fold_window,
+        after_steps=config.after_steps, scheme="explicit" if config.explicit else "implicit",
+        refine=config.refine, max_displacement=config.max_displacement, slots=config.slots,
+    )  # fmt: skip
+
+
 def refine_for(config: Config, ratio: float) -> int:
     """`config.refine`, raised for L_p/L = `ratio` as `config.max_displacement` requires."""
-    if not (isinstance(config.refine, int) and config.refine >= 1):
-        raise ValueError(f"refine must be an integer >= 1, got {config.refine!r}.")
-    if config.max_displacement <= 0:
-        return config.refine
-    unit = DT_OMEGA / rs.critical_frequency_theory(config.n_bonds, ratio)  # eq. (6)
-    return max(config.refine, rs.displacement_substeps(unit, config.max_displacement))
+    ramp = rs.Ramp(config.n_bonds, ratio, (1.0,), config.chunk_steps, dt_omega=DT_OMEGA)
+    return ramp_protocol(config, config.chunk_steps).substeps(ramp)
 
 
-def run_jobs(config: Config, progress=print) -> list[dict]:
-    """Integrate every ramp of `config` (`rodsde.run_ramps`), each until `after_steps`
+def run_jobs(config: Config, out: str, quick: bool, how: _common.Execution | None = None) -> list:
+    """Integrate every ramp of `config`, one sweep per hold, each until `after_steps`
     after its fold or the end of its ramp: omega*, the per-level steady means and the
-    time series of each job (`rodsde.RampRun.summary`)."""
-    stop = rs.FoldStop(window=config.fold_window, after_steps=config.after_steps)
-    runs = rs.run_ramps(
-        config.jobs,
-        chunk_steps=config.chunk_steps,
-        save_every=config.save_every,
-        substeps=[refine_for(config, job.persistence_ratio) for job in config.jobs],
-        stop=stop,
-        solver=SOLVERS[config.explicit](),
-        slots=config.slots,
-        progress=progress,
-    )
-    return [dict(run.summary(series=True), refine=run.substeps) for run in runs]
+    time series of each job (`rodsde.RampRun.summary`), in the order of `config.jobs`."""
+    done = {}
+    for hold in sorted({j.hold_steps for j in config.jobs}):
+        jobs = [j for j in config.jobs if j.hold_steps == hold]
+        columns = zip(*((j.persistence_ratio, j.omega_ratios[0], j.seed) for j in jobs))
+        points = dict(zip(("persistence", "omega_ratio", "seed"), map(list, columns)))
+        fixed = dict(bonds=config.n_bonds, temperature=1.0, shape="twirling")
+        grid = rs.Grid(points=points, fixed=fixed)
+        name = f"fig1f_transition_frequency_hold{hold}"
+        spec = rs.SweepSpec(grid, ramp_protocol(config, hold), name=name, batch=config.slots)
+        ds = _common.sweep(spec, out, name, quick, how)
+        for job, r in zip(jobs, spec.protocol.ramp_runs(ds, grid)):
+            done[job] = dict(r.summary(series=True), refine=r.substeps)
+    return [done[j] for j in config.jobs]
 
 
 def step_limits(config: Config) -> dict:
@@ -170,13 +173,14 @@ def model_omega_c_ratio(config: Config) -> float:
     return MODEL_OMEGA_C_RATIO[config.n_bonds]
 
 
-def run(quick: bool, out: str, protocol: str | None = None, config: Config | None = None) -> dict:
+def run(quick: bool, out: str, protocol=None, config=None, how=None) -> dict:
     """Run the study (`protocol`: "quick", "default" or "paper"; `quick` picks
-    "quick"), write the JSON and PNG to `out`, return the JSON's content."""
+    "quick"; `how`: a `_common.Execution`), write the JSON and PNG to `out`, return the
+    JSON's content."""
     config = config or preset(protocol or ("quick" if quick else "default"))
     wall = time.perf_counter()
     limits = step_limits(config)  # refuses an unstable explicit step before running
-    jobs = run_jobs(config)
+    jobs = run_jobs(config, out, quick, how)
     wall_runs = time.perf_counter() - wall
     result = dict(
         protocol=protocol or ("quick" if quick else "default"),
@@ -184,7 +188,7 @@ def run(quick: bool, out: str, protocol: str | None = None, config: Config | Non
         dt_omega_c=DT_OMEGA,
         step_ratio=STEP,
         fold_extension=rs.FOLD_EXTENSION,
-        solver=SOLVERS[config.explicit].__name__,
+        solver="GeometricEulerMaruyama" if config.explicit else "LinearlyImplicitEulerMaruyama",
         config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
         model_omega_c_ratio=model_omega_c_ratio(config),
         step_limits=limits,
@@ -279,20 +283,18 @@ def shown_series(result: dict) -> list[int]:
 
 
 def main(argv=None):
-    parser = _common.parser(__doc__, paper=True)
-    parser.add_argument(
-        "--max-displacement",
-        type=float,
-        default=0.0,
-        help="largest thermal displacement of a bead per step (a); smaller steps where "
-        "needed, e.g. 0.1 (off by default: the documented run uses dt = 0.8/omega_c)",
-    )
+    parser = _common.parser(__doc__, paper=True, sweep=True)
+    parser.add_argument("--max-displacement", type=float, default=0.0,
+                        help="largest thermal displacement of a bead per step (a); smaller "
+                        "steps where needed, e.g. 0.1 (default off: dt = 0.8/omega_c)")  # fmt: skip
     args = parser.parse_args(argv)
-    if args.max_displacement < 0 or not math.isfinite(args.max_displacement):
-        parser.error(f"--max-displacement must be finite and >= 0, got {args.max_displacement}")
     protocol = _common.protocol(args)
-    config = dataclasses.replace(preset(protocol), max_displacement=args.max_displacement)
-    result = run(args.quick, args.out, protocol, config)
+    try:
+        config = dataclasses.replace(preset(protocol), max_displacement=args.max_displacement)
+        refine_for(config, 1.0)  # checks it
+    except ValueError as err:
+        parser.error(str(err))
+    result = run(args.quick, args.out, protocol, config, _common.execution(args))
     print(json.dumps(result["statistics"], indent=1))
 
 

@@ -18,19 +18,26 @@ rest.
 At T = 0 the diagram does not depend on the stiffness: all rates scale with A, so
 times are counted in units of 1 / chi_c (the whirl frequency at onset).
 
+The grid is a sweep (`rodsde.RunToStop` at every point of a `rodsde.Grid`, run by
+`rodsde.run_sweep` on Dask): each run is stored in `<out>/fig1g_stability_diagram.zarr`
+as it finishes, and an interrupted study continues from there when run again.
+
     python studies/fig1g_stability_diagram.py            # 20 x 12 grid, N = 30
+    python studies/fig1g_stability_diagram.py --workers 2 --store /tmp/fig1g
+    python studies/fig1g_stability_diagram.py --scheduler tcp://HOST:8786
     python studies/fig1g_stability_diagram.py --quick    # N = 10, 2 x 2 grid at
                                                          # 0.985, 1.015 omega_c (tests)
 
 Writes fig1g_stability_diagram.png and .json to --out.
 """
 
-import concurrent.futures as cf
-import multiprocessing
+import json
 import time
 
 import _common
 import numpy as np
+
+import rodsde as rs
 
 
 OMEGA_RATIOS = np.array(
@@ -40,49 +47,15 @@ OMEGA_RATIOS = np.array(
 ALPHAS = np.array([0.1, 0.25, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.8, 2.1, 2.5, 2.9])
 
 
-def follow(n_bonds, persistence, omega, alpha, chi_c, t_max, chunk=5.0):
-    """Integrate one initial arc until its final state is certain.
-
-    Times `t_max` and `chunk` are in units of 1 / chi_c. Returns a dict with the label,
-    whether it was decided, the time reached (tau0), the trajectory of R/L and the
-    extension at the chunk ends, and the solver steps taken."""
-    import rodsde as rs
-
-    rod = rs.Rod.from_reduced(rs.ReducedParameters(n_bonds, persistence, omega=omega))
-    y0 = rs.twirling_state(rod, rs.arc(rod, alpha))
-    stop = rs.StopRule(straightened=0.01, folded_chunks=2)
-    history, steps = [], 0
-    for c in rs.follow(
-        rod, y0, duration=t_max / chi_c, chunk_time=chunk / chi_c, stop=stop, rtol=1e-5, atol=1e-5
-    ):
-        if c.failed:
-            raise RuntimeError(f"omega = {omega:.6g}, alpha = {alpha:.3g}: chunk {c.index} failed")
-        steps += c.num_steps
-        obs = c.observables
-        history.append(
-            (float(c.ts[-1]), float(obs.end_radius[-1]) / n_bonds, float(obs.extension[-1]))
-        )
-    decided = c.stop in ("straightened", "folded")
-    if decided:
-        label = rs.TWIRLING if c.stop == "straightened" else rs.OVERWHIRLING
-    else:
-        label = rs.classify(history[-1][2], history[-1][1])
-    return dict(
-        omega=omega,
-        alpha=alpha,
-        label=label,
-        decided=decided,
-        t=history[-1][0],
-        steps=steps,
-        history=history,
+def spec(n_bonds, persistence, ratios, alphas, chi_c, t_max, chunk=5.0) -> rs.SweepSpec:
+    """The (omega, alpha) grid, each point a `rodsde.RunToStop` from the arc with the
+    twirling twist profile; `t_max` and `chunk` in units of 1 / chi_c."""
+    grid = rs.Grid(
+        axes=dict(omega_ratio=[float(r) for r in ratios], alpha=[float(a) for a in alphas]),
+        fixed=dict(bonds=n_bonds, persistence=persistence, shape="twirling_arc"),
     )
-
-
-def _task(args):
-    wall = time.perf_counter()
-    out = follow(*args)
-    out["wall"] = time.perf_counter() - wall
-    return out
+    stop = rs.RunToStop(float(t_max / chi_c), float(chunk / chi_c), rtol=1e-5, atol=1e-5)
+    return rs.SweepSpec(grid, stop, name="fig1g_stability_diagram")
 
 
 def separatrix(omega_ratios, alphas, labels):
@@ -114,9 +87,7 @@ def separatrix_end(omega_ratios, labels):
     return float(low), float(high)
 
 
-def run(quick: bool, out: str, workers: int = 2) -> dict:
-    import rodsde as rs
-
+def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     n, persistence = (10, 1e3) if quick else (30, 1e3)
     params = rs.ReducedParameters.from_omega_ratio(n, persistence, 1.0)
     critical = rs.critical_frequency(rs.Rod.from_reduced(params))
@@ -130,23 +101,13 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         t_max = 300.0
     else:
         ratios, alphas, t_max = OMEGA_RATIOS, ALPHAS, 400.0
-    tasks = [
-        (n, persistence, float(r * omega_theory), float(a), critical.chi_c, t_max)
-        for r in ratios
-        for a in alphas
-    ]
     wall = time.perf_counter()
-    if workers > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            results = list(pool.map(_task, tasks))
-    else:
-        results = [_task(t) for t in tasks]
+    sweep = spec(n, persistence, ratios, alphas, critical.chi_c, t_max)
+    ds = _common.sweep(sweep, out, sweep.name, quick, how)
     wall = time.perf_counter() - wall
-    labels = [
-        [results[i * len(alphas) + j]["label"] for j in range(len(alphas))]
-        for i in range(len(ratios))
-    ]
+    labels = ds.state.values.tolist()
+    flat = ds.stack(run=("omega_ratio", "alpha"))
+    runs = [flat.isel(run=k) for k in range(flat.sizes["run"])]
     low, high = separatrix_end(ratios, labels)
     end = 0.5 * (low + high)
     summary = dict(
@@ -158,7 +119,7 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         omega_ratios=[float(r) for r in ratios],
         alphas=[float(a) for a in alphas],
         labels=labels,
-        undecided=[(r["omega"] / omega_theory, r["alpha"]) for r in results if not r["decided"]],
+        undecided=[(float(r.omega_ratio), float(r.alpha)) for r in runs if not r.decided],
         separatrix=[
             dict(omega_ratio=float(r), alpha_low=float(lo), alpha_high=float(hi), monotone=m)
             for r, (lo, hi, m) in zip(ratios, separatrix(ratios, alphas, labels))
@@ -168,17 +129,18 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
         separatrix_end_over_linear=end / linear_ratio,
         runs=[
             dict(
-                omega_ratio=r["omega"] / omega_theory,
-                alpha=r["alpha"],
-                label=r["label"],
-                decided=r["decided"],
-                t=r["t"],
-                steps=r["steps"],
-                wall=r["wall"],
+                omega_ratio=float(r.omega_ratio),
+                alpha=float(r.alpha),
+                label=str(r.state.values),
+                decided=bool(r.decided),
+                t=float(r.t_end),
+                steps=int(r.steps),
+                wall=float(r.wall_s),
+                compile=float(r.compile_s),
             )
-            for r in results
+            for r in runs
         ],
-        workers=workers,
+        workers=len({json.loads(str(p))["pid"] for p in ds.provenance.values.ravel()}),
         wall_seconds=wall,
     )
     return _common.finish(out, "fig1g_stability_diagram", summary, _plot)
@@ -187,7 +149,7 @@ def run(quick: bool, out: str, workers: int = 2) -> dict:
 def _plot(summary, path):
     ratios = np.array(summary["omega_ratios"])
     alphas = np.array(summary["alphas"])
-    fig, ax = _common.pyplot().subplots(figsize=(5.5, 4.2))
+    fig, ax = _common.pyplot().subplots(figsize=(5.5, 4.2), constrained_layout=True)
     style = {
         "twirling": dict(marker="s", mfc="white", mec="C0"),
         "overwhirling": dict(marker="o", mfc="C3", mec="C3"),
@@ -212,21 +174,15 @@ def _plot(summary, path):
     ax.set_ylabel(r"initial bending angle $\alpha$ (rad)")
     ax.set_title(f"N = {summary['n_bonds']}, T = 0")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
     _common.save(fig, path, dpi=150)
 
 
 def main(argv=None):
-    parser = _common.parser(__doc__)
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    args = parser.parse_args(argv)
-    summary = run(args.quick, args.out, args.workers)
-    print(
-        f"separatrix end at omega/omega_c = {summary['separatrix_end']:.4f} "
-        f"(bracket {summary['separatrix_end_bracket']}), linear stability "
-        f"{summary['omega_c_linear'] / summary['omega_c_theory']:.4f}; "
-        f"{len(summary['undecided'])} undecided; wall {summary['wall_seconds']:.0f} s"
-    )
+    s = _common.main(__doc__, run, argv, sweep=True)
+    linear = s["omega_c_linear"] / s["omega_c_theory"]
+    print(f"separatrix end at omega/omega_c = {s['separatrix_end']:.4f} (bracket "
+          f"{s['separatrix_end_bracket']}), linear stability {linear:.4f}; "
+          f"{len(s['undecided'])} undecided; wall {s['wall_seconds']:.0f} s")  # fmt: skip
 
 
 if __name__ == "__main__":

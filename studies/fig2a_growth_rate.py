@@ -3,7 +3,9 @@
 For each rod (N, L_p/L), eps = (omega - omega_c)/omega_c is measured from the rod's own
 linear-stability omega_c (`rodsde.critical_frequency`). Nonlinear zero-temperature runs
 start from the twirling state on a small initial arc (0.01 rad, R/L ~ 0.5 %); Gamma is
-the slope of log R and chi the median crankshaft frequency while 0.01 < R/L < 0.1. The
+the slope of log R and chi the median crankshaft frequency while 0.01 < R/L < 0.1
+(`rodsde.GrowthRun`, each run a point of a sweep, `rodsde.run_sweep`, stored in
+`<out>/fig2a_growth_rate.zarr`). The
 curves are the leading eigenvalue Gamma + i chi of the linearised dynamics. At T = 0 the
 stiffness only sets the time scale, so Gamma/chi against eps is the same for every L_p/L.
 
@@ -16,50 +18,44 @@ Writes fig2a_growth_rate.png and .json to --out.
 import time
 
 import _common
-import jax.numpy as jnp
 import numpy as np
 
 import rodsde as rs
 
 
-def measure(rod, omega, gamma_guess, n_save=80):
-    """Gamma and chi of R(t) in the exponential phase of a nonlinear run
-    (`rodsde.exponential_rate`, `rodsde.growth_window`), after 0.3 / Gamma_linear."""
-    y0 = rs.twirling_state(rod, rs.arc(rod, 0.01), omega=omega)
-    rod, y0 = rs.change_drive(rod, y0, 0.0, omega)
-    t_end = 4.5 / gamma_guess
-    sol = rs.solve_deterministic(rod, y0, jnp.linspace(0.0, t_end, n_save), rtol=1e-7, atol=1e-7)
-    obs = rs.observables(rod, sol.ts, sol.ys, sol.end_azimuth)
-    t, radius, t_min = np.asarray(sol.ts), obs.end_radius / rod.n_bonds, 0.3 * t_end / 4.5
-    gamma, frames = rs.exponential_rate(t, radius, 0.01, 0.1, t_min=t_min)
-    chi = float(np.median(obs.chi[rs.growth_window(t, radius, 0.01, 0.1, t_min=t_min)]))
-    return gamma, chi, frames, int(sol.num_steps)
-
-
-def run(quick: bool, out: str) -> dict:
+def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     if quick:
         rods, eps_runs = [(10, 1e3)], [0.05, 0.2]
     else:
         rods, eps_runs = [(20, 1e3), (30, 1e3), (30, 1e2)], [0.03, 0.05, 0.1, 0.2, 0.3, 0.5]
     eps_curve = np.linspace(0.005, 0.6, 40)
-    results = []
     wall = time.perf_counter()
+    # The nonlinear runs: a table of points (N, L_p/L, omega) at eps from each rod's
+    # own omega_c, one `rodsde.GrowthRun` each.
+    omega_c = {}
     for n, ratio in rods:
         params = rs.ReducedParameters.from_omega_ratio(n, ratio, 1.0)
+        omega_c[n, ratio] = rs.critical_frequency(rs.Rod.from_reduced(params)).ratio
+    table = [(n, ratio, omega_c[n, ratio] * (1 + e)) for n, ratio in rods for e in eps_runs]
+    grid = rs.Grid(
+        points=dict(zip(("bonds", "persistence", "omega_ratio"), map(list, zip(*table)))),
+        fixed=dict(shape="twirling_arc", alpha=0.01),
+    )
+    spec = rs.SweepSpec(grid, rs.GrowthRun(), name="fig2a_growth_rate")
+    ds = _common.sweep(spec, out, spec.name, quick, how)
+    results = []
+    for k, (n, ratio) in enumerate(rods):
+        params = rs.ReducedParameters.from_omega_ratio(n, ratio, 1.0)
         rod = rs.Rod.from_reduced(params)
-        omega_c = rs.critical_frequency(rod).omega_c
-        curve = [rs.growth_rate(rod, omega_c * (1 + e)) for e in eps_curve]
+        w_c = omega_c[n, ratio] * params.omega_c_theory
+        curve = [rs.growth_rate(rod, w_c * (1 + e)) for e in eps_curve]
         runs = []
-        for e in eps_runs:
-            g_lin, c_lin = rs.growth_rate(rod, omega_c * (1 + e))
-            g, c, points, steps = measure(rod, omega_c * (1 + e), g_lin)
-            run = dict(eps=e, gamma=g, chi=c, gamma_linear=g_lin, chi_linear=c_lin)
-            runs.append(dict(run, fit_points=points, steps=steps))
-            print(n, ratio, runs[-1], flush=True)
+        for i, e in enumerate(eps_runs):
+            p = ds.isel(point=k * len(eps_runs) + i)
+            run = {key: float(p[key]) for key in ("gamma", "chi", "gamma_linear", "chi_linear")}
+            runs.append(dict(eps=e, **run, fit_points=int(p.fit_points), steps=int(p.steps)))
         curve = dict(curve_eps=eps_curve.tolist(), curve_gamma_over_chi=[g / c for g, c in curve])
-        results.append(
-            dict(n_bonds=n, persistence_ratio=ratio, omega_c=omega_c, **curve, runs=runs)
-        )
+        results.append(dict(n_bonds=n, persistence_ratio=ratio, omega_c=w_c, **curve, runs=runs))
     return _common.finish(out, "fig2a_growth_rate", dict(rods=results), plot, wall)
 
 
@@ -79,7 +75,7 @@ def plot(result: dict, path: str):
 
 
 def main(argv=None):
-    _common.main(__doc__, run, argv)
+    _common.main(__doc__, run, argv, sweep=True)
 
 
 if __name__ == "__main__":

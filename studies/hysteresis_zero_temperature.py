@@ -3,15 +3,17 @@
 A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager, no noise) is swept up in
 omega from twirling and swept down from the overwhirled state at the top, holding
 each level for `hold` (in units of 1 / chi_c) and continuing the state from level to
-level. Without noise a straight rod never leaves twirling, so on the way up every
-level that starts straight gets an initial arc of 0.02 rad: the up sweep leaves
+level: one `rodsde.Ladder` through the levels up, then down, run as a sweep
+(`rodsde.run_sweep`, stored in `<out>/hysteresis_zero_temperature.zarr`). Without
+noise a straight rod never leaves twirling, so on the way up every level that starts
+twirling gets an initial arc of 0.02 rad (`restart_alpha`): the up sweep leaves
 twirling at the first level where that arc grows into the fold within the hold, an
 upper bound that depends on the arc and the hold. The down sweep's end, where the
 overwhirled state unfolds, does not.
-At the end of every hold it records the crankshaft frequency chi, the base torque M,
-R/L and the extension. Where the down sweep stays overwhirled below the level at
-which the up sweep left twirling, the two states coexist: the bifurcation is
-subcritical.
+Over the second half of every hold it averages the crankshaft frequency chi (zero for a
+straight rod), the base torque M, R/L and the extension (`rodsde.steady_point`). Where
+the down sweep stays overwhirled below the level at which the up sweep left twirling,
+the two states coexist: the bifurcation is subcritical.
 
 A second run shows that no small-amplitude whirling state exists just above omega_c:
 from a small initial arc at omega = (1 + eps) omega_c the growth rate d(log R)/dt stays at
@@ -19,6 +21,7 @@ its linear value until the rod folds, instead of falling to zero at a finite
 amplitude as it would for a supercritical bifurcation.
 
     python studies/hysteresis_zero_temperature.py           # N = 30
+    python studies/hysteresis_zero_temperature.py --workers 1 --store /tmp/loop
     python studies/hysteresis_zero_temperature.py --quick   # N = 10, few levels (tests)
 
 Writes hysteresis_zero_temperature.png and .json to --out.
@@ -32,41 +35,18 @@ import numpy as np
 import rodsde as rs
 
 
-def hold_level(n, persistence, omega, y, duration, chunk):
-    """Integrate at constant omega for `duration` tau0 in chunks of `chunk` tau0,
-    following the rotation (`rodsde.follow`). Returns the final state and the
-    observables at the end."""
-    rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=omega))
-    run = rs.collect(rs.follow(rod, y, duration=duration, chunk_time=chunk))
-    last = run.observables[-1]
-    radius = float(last.end_radius[0]) / n
-    extension = float(last.extension[0])
-    return run.state, dict(
-        omega=omega,
-        # A straight rod spinning about its axis has no crankshaft motion.
-        chi=float(last.chi_instantaneous[0]) if radius > 1e-3 else 0.0,
-        torque=float(last.base_torque[0]),
-        end_radius_over_length=radius,
-        extension=extension,
-        state=rs.classify(extension, radius),
-    )
-
-
-def sweep(n, persistence, omega_c, ratios, y0, hold, alpha=None):
-    y, levels = y0, []
-    for r in ratios:
-        if alpha is not None and (not levels or levels[-1]["state"] == "twirling"):
-            rod = rs.Rod.from_reduced(rs.ReducedParameters(n, persistence, omega=r * omega_c))
-            y = rs.twirling_state(rod, rs.arc(rod, alpha))
-        y, level = hold_level(n, persistence, float(r * omega_c), y, hold, hold / 4)
-        level["omega_ratio"] = float(r)
-        levels.append(level)
-        print(
-            f"  omega/omega_c = {r:.3f}: {level['state']:12s} chi = {level['chi']:8.3f} "
-            f"M = {level['torque']:9.1f} R/L = {level['end_radius_over_length']:.3f}",
-            flush=True,
-        )
-    return y, levels
+def spec(n, persistence, up, down, hold, alpha=0.02) -> rs.SweepSpec:
+    """The loop as one point: a `rodsde.Ladder` from the arc of `alpha` at `up[0]`
+    through the levels `up`, then `down` (omega / omega_c of eq. 6), `hold` tau0 each in
+    four chunks; on the way up a level after a twirling one restarts from the arc."""
+    grid = rs.Grid(
+        axes=dict(bonds=[n]),
+        fixed=dict(persistence=persistence, omega_ratio=float(up[0]), alpha=alpha,
+                   shape="twirling_arc"),
+    )  # fmt: skip
+    levels = [float(r) for r in (*up, *down)]
+    ladder = rs.Ladder(levels, hold / 4, 4, restart_alpha=alpha, restart_levels=len(up))
+    return rs.SweepSpec(grid, ladder, name="hysteresis_zero_temperature")
 
 
 def growth_without_saturation(n, persistence, omega, t_end, samples=400):
@@ -84,7 +64,7 @@ def growth_without_saturation(n, persistence, omega, t_end, samples=400):
     return t, radius, obs.extension, np.gradient(np.log(radius), t)
 
 
-def run(quick: bool, out: str) -> dict:
+def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     n, persistence = (10, 1e3) if quick else (30, 1e3)
     params = rs.ReducedParameters.from_omega_ratio(n, persistence, 1.0)
     omega_c = params.omega_c_theory
@@ -102,10 +82,22 @@ def run(quick: bool, out: str) -> dict:
         down = np.round(np.arange(1.16, 0.5999, -0.04), 3)
         hold, eps = 40.0 / chi_c, 0.05
     wall = time.perf_counter()
-    print("sweep up")
-    y_top, levels_up = sweep(n, persistence, omega_c, up, None, hold, alpha=0.02)
-    print("sweep down")
-    _, levels_down = sweep(n, persistence, omega_c, down, y_top, hold)
+    loop = spec(n, persistence, up, down, hold)
+    ds = _common.sweep(loop, out, loop.name, quick, how).isel(bonds=0)
+    levels = [
+        dict(
+            omega_ratio=r,
+            omega=r * omega_c,
+            # a straight rod spinning about its axis has no crankshaft motion
+            chi=float(lv.chi) if lv.end_radius_over_length > 1e-3 else 0.0,
+            torque=float(lv.torque),
+            end_radius_over_length=float(lv.end_radius_over_length),
+            extension=float(lv.extension),
+            state=str(lv.state.values),
+        )
+        for r, lv in zip(loop.protocol.levels, (ds.isel(level=k) for k in range(ds.level.size)))
+    ]
+    levels_up, levels_down = levels[: len(up)], levels[len(up) :]
     # Subcriticality: growth from an initial arc just above the linear-stability omega_c.
     omega_eps = (1 + eps) * critical.omega_c
     gamma_linear, chi_linear = rs.growth_rate(
@@ -186,8 +178,7 @@ def _plot(s, path):
 
 
 def main(argv=None):
-    args = _common.parser(__doc__).parse_args(argv)
-    s = run(args.quick, args.out)
+    s = _common.main(__doc__, run, argv, sweep=True)
     print(
         f"up sweep leaves twirling at {s['up_jump_ratio']}, down sweep overwhirls down to "
         f"{s['down_last_overwhirling_ratio']}; wall {s['wall_seconds']:.0f} s"

@@ -46,7 +46,7 @@ def test_fig2a_growth_rate_quick(tmp_path):
 
 
 def test_fig1g_stability_diagram_quick(tmp_path):
-    s = load_study("fig1g_stability_diagram").run(quick=True, out=str(tmp_path), workers=1)
+    s = load_study("fig1g_stability_diagram").run(quick=True, out=str(tmp_path))
     labels = s["labels"]  # [omega][alpha]: omega = (0.985, 1.015) omega_c, alpha = (0.1, 2.9)
     assert all(r["decided"] for r in s["runs"])
     # a nearly straight rod returns to twirling 1.5 % below the linear-stability
