@@ -72,13 +72,9 @@ def preset(name: str) -> Config:
 
 
 def spec(config: Config) -> rs.SweepSpec:
-    """The loop (a `rodsde.ThermalRamp` through the levels up, then down) at every seed,
-    the seeds one vmapped batch."""
-    grid = rs.Grid(
-        axes=dict(seed=list(range(config.seeds))),
-        fixed=dict(bonds=config.n_bonds, persistence=config.persistence_ratio,
-                   temperature=1.0, shape="twirling"),
-    )  # fmt: skip
+    """The loop (a `rodsde.ThermalRamp` up, then down) at every seed, one vmapped batch."""
+    fixed = dict(bonds=config.n_bonds, persistence=config.persistence_ratio, temperature=1.0)
+    grid = rs.Grid(axes=dict(seed=list(range(config.seeds))), fixed=dict(fixed, shape="twirling"))
     ramp = rs.ThermalRamp(
         config.hold_steps, config.chunk_steps, config.save_every,
         levels=config.up + config.down, dt_omega=DT_OMEGA,

@@ -4,13 +4,11 @@ Thermal rods (k_BT = 1, clamped base, Rotne-Prager, C/A = 2) start in the twirli
 at omega_0 below the transition; omega is raised by omega_c/100 (eq. 6) every hold of
 `hold_steps` steps. omega* is the drive of the level during which the rod first folds
 over: the free end's extension (x_end - x_base)/L, averaged over `fold_window` saved
-frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) run is a point of a
-sweep (`rodsde.ThermalRamp`, `rodsde.run_sweep`; one sweep per hold, stored in
-`<out>/fig1f_transition_frequency_hold<steps>.zarr`); a batch of `slots` ramps shares
-one compiled, vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA /
-omega_c) on a worker, and a slot whose rod has folded (and run `after_steps` more) takes
-the next ramp of its batch (`rodsde.run_ramps`). Reduced units: lengths a, times tau0,
-frequencies 1/tau0, torques k_BT.
+frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) ramp is a point of a
+sweep (`rodsde.ThermalRamp`, `rodsde.run_sweep`, a store per hold); a batch of `slots`
+ramps shares one vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA /
+omega_c) on a worker, a slot whose rod has folded (and run `after_steps` more) taking
+the next ramp (`rodsde.run_ramps`). Units: a, tau0, 1/tau0, k_BT.
 
     python studies/fig1f_transition_frequency.py                    # N = 30, 4 stiffnesses
     python studies/fig1f_transition_frequency.py --quick            # N = 10 (tests)
