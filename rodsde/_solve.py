@@ -118,14 +118,18 @@ def _solution(sol, mean_step, end_azimuth):
 
 
 def default_ode_solver() -> dfx.AbstractSolver:
-    """Kvaerno5 (L-stable ESDIRK, order 5) with a Newton root finder.
+    """Kvaerno5 (L-stable ESDIRK, order 5) with a chord root finder.
 
-    Newton rather than diffrax's default chord iteration: in the bent states the chord
-    iteration rejects about half the steps. Its tolerances are loose relative to the
-    step tolerances (1e-2 of the error scale), because the drift's own round-off in bent
-    states is ~1e-8 relative; tighter ones make the step collapse.
+    The chord iteration (`optimistix.Chord`) takes the Jacobian once per stage and keeps
+    it through that stage's iterations; Newton takes it at every iteration, 1.5x the
+    cost per run at the same decisions (`benchmarks/root_finders.py`). Diffrax's own
+    `VeryChord` keeps one Jacobian for the whole step, whose stages then fail to
+    converge in bent states and the steps collapse (6 067 steps against 294 for the
+    Fig. 1(g) point omega = omega_c, alpha = 1.5). Its tolerances are loose relative to
+    the step tolerances (1e-2 of the error scale), because the drift's own round-off in
+    bent states is ~1e-8 relative; tighter ones make the step collapse.
     """
-    return dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))
+    return dfx.Kvaerno5(root_finder=optx.Chord(rtol=1e-2, atol=1e-2, kappa=1e-2))
 
 
 def solve_deterministic(
@@ -144,8 +148,8 @@ def solve_deterministic(
 
     Uses an adaptive implicit solver (`default_ode_solver`) with a PID controller; the
     stiff stretch/twist/bend modes (rates up to ~1e6 for L_p/L = 1e3) cost nothing once
-    they have relaxed, so the step follows the slow whirling dynamics. Its Newton
-    iterations use the cheap stiff Jacobian (`rodsde.stiff_jacobian`), 4-5x faster per
+    they have relaxed, so the step follows the slow whirling dynamics. Its root
+    finder uses the cheap stiff Jacobian (`rodsde.stiff_jacobian`), 4-5x faster per
     step than the full one at the same steps.
 
     **Arguments:**

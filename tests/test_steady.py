@@ -83,6 +83,7 @@ def test_continue_branch_without_refinement(fake_points):
     assert [p["omega_ratio"] for p in points] == [0.5, 0.7, 1.1]
 
 
+@pytest.mark.slow  # about a minute, mostly compiling the sliding-base solves
 def test_twirling_rod_held_steady():
     # Below omega_c on a sliding base a small arc decays back to the straight twirling
     # rod: next to no thrust (V ~ R^2, R/L ~ 0.01), the torque of rigid rotation, no fold.

@@ -305,6 +305,7 @@ def test_thermal_run_through_z_axis_stays_finite(getkey):
     np.testing.assert_allclose(lengths, 1.0, atol=5 / np.sqrt(320.0))
 
 
+@pytest.mark.slow  # four integrators to compile; chunked noise: test_chunks_continue_*
 def test_brownian_path_keyed_on_step(getkey):
     key = getkey()
     dt = 1e-3
@@ -331,6 +332,7 @@ def test_chunks_continue_the_same_realisation(getkey):
     np.testing.assert_allclose(second.ys[-1], whole.ys[-1], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow  # four integrators to compile, for three kinds of path
 def test_given_brownian_path(getkey):
     rod = undriven_chain(n_bonds=4)
     y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
