@@ -5,8 +5,8 @@ the initial arc alpha as in the study) are followed to their final state with
 `rodsde.follow` (chunks of 5 / chi_c, rtol = atol = 1e-5, the frame turning once bent),
 once with each root finder, one finder after the other in one process:
 
-- `chord`: `optimistix.Chord`, the Jacobian once per stage (the default);
-- `newton`: `optimistix.Newton`, the Jacobian at every iteration;
+- `chord`: `optimistix.Chord`, the Jacobian once per stage;
+- `newton`: `optimistix.Newton`, the Jacobian at every iteration (the default);
 - `verychord`: Diffrax's `VeryChord`, one Jacobian per step.
 
 All at the same loose tolerances (1e-2 of the error scale), all with the cheap stiff

@@ -118,18 +118,18 @@ def _solution(sol, mean_step, end_azimuth):
 
 
 def default_ode_solver() -> dfx.AbstractSolver:
-    """Kvaerno5 (L-stable ESDIRK, order 5) with a chord root finder.
+    """Kvaerno5 (L-stable ESDIRK, order 5) with a Newton root finder.
 
-    The chord iteration (`optimistix.Chord`) takes the Jacobian once per stage and keeps
-    it through that stage's iterations; Newton takes it at every iteration, 1.5x the
-    cost per run at the same decisions (`benchmarks/root_finders.py`). Diffrax's own
-    `VeryChord` keeps one Jacobian for the whole step, whose stages then fail to
-    converge in bent states and the steps collapse (6 067 steps against 294 for the
-    Fig. 1(g) point omega = omega_c, alpha = 1.5). Its tolerances are loose relative to
-    the step tolerances (1e-2 of the error scale), because the drift's own round-off in
-    bent states is ~1e-8 relative; tighter ones make the step collapse.
+    Newton takes the (cheap, stiff) Jacobian at every iteration. The chord iteration
+    (`optimistix.Chord`, one Jacobian per stage) costs 1.5x less per run on the N = 30
+    Fig. 1(g) runs at the same outcomes, but compiles slower and takes more steps on
+    small rods, so it is offered through `solver=` rather than by default
+    (`benchmarks/root_finders.py`). Diffrax's `VeryChord` (one Jacobian per step) fails
+    to converge in bent states and its steps collapse. The tolerances are loose relative
+    to the step tolerances (1e-2 of the error scale), because the drift's own round-off
+    in bent states is ~1e-8 relative; tighter ones make the step collapse.
     """
-    return dfx.Kvaerno5(root_finder=optx.Chord(rtol=1e-2, atol=1e-2, kappa=1e-2))
+    return dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))
 
 
 def solve_deterministic(

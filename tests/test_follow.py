@@ -12,6 +12,7 @@ def _whirling_rod():
     return params, rs.Rod.from_reduced(params, hydrodynamics=False)
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_end_azimuth_does_not_alias_with_coarse_saves():
     # One solve saved every t_end / 4, where the end turns by more than pi between saves,
     # against a followed run (chunks of t_end / 4, each turning with the rod, saved
@@ -102,6 +103,7 @@ def test_bad_follow_arguments_are_refused():
         next(rs.follow(thermal, rs.straight(thermal), duration=1.0, chunk_time=0.1))
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_sliding_base_is_recentred_and_returned_in_the_lab():
     # A force along x drags an axially sliding base; each chunk is solved with the base
     # shifted back to x = 0 and the saved states are shifted forward again, so they

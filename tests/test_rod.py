@@ -59,6 +59,7 @@ def test_twirling_steady_state(hydro):
     np.testing.assert_allclose(rod.strains(r, theta).twist, expected, rtol=1e-12)
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_twirling_state_is_reached_dynamically():
     # From an untwisted straight rod below omega_c the twist relaxes onto the profile.
     params = rs.ReducedParameters.from_omega_ratio(8, 10.0, 0.5)

@@ -50,6 +50,7 @@ def test_interrupted_thermal_run_resumes_identically(tmp_path):
     np.testing.assert_array_equal(resumed["psi"].values, whole["psi"].values)
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_interrupted_deterministic_run_resumes_identically(tmp_path):
     params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.5)
     rod = rs.Rod.from_reduced(params, hydrodynamics=False)
@@ -269,6 +270,7 @@ def test_unknown_scheme_is_refused():
         rs.RunConfig(t_end=1.0, scheme="rk4")
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_later_chunks_reuse_the_first_chunks_compilation(tmp_path):
     # The solve and the observables are compiled once, in the first chunk: later chunks
     # (whose first saved frame repeats the previous chunk's last) have the same shapes.

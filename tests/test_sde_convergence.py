@@ -11,8 +11,9 @@ study = load_study("sde_convergence")
 
 
 # The linearly implicit scheme compiles its 20-JVP Jacobian once per step size (about two
-# minutes on two cores); its orders run with the slow tests, the explicit scheme's here.
-_SLOW = {"LinearlyImplicitEulerMaruyama"}
+# minutes on two cores), the explicit scheme's study takes about one: both run with the
+# slow tests (the default run checks the order of convergence in test_convergence.py).
+_SLOW = {"LinearlyImplicitEulerMaruyama", "GeometricEulerMaruyama"}
 
 
 @pytest.mark.parametrize(

@@ -64,6 +64,7 @@ def test_rotating_frame_gives_the_lab_trajectory(getkey):
     np.testing.assert_allclose(turning.ys, lab.ys, atol=1e-6)
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_new_tolerances_reuse_the_compiled_solve():
     rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
     y0, ts = rs.arc(rod, 0.3), jnp.array([0.0, 0.5])

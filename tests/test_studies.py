@@ -1,6 +1,7 @@
 """The studies' quick modes, asserting the physics each one shows."""
 
 import numpy as np
+import pytest
 
 from .helpers import load_study
 
@@ -20,6 +21,7 @@ def test_fig1_time_evolution_quick(tmp_path):
     assert (tmp_path / "fig1_time_evolution.png").exists()
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_omega_c_convergence_quick(tmp_path):
     rows = load_study("omega_c_convergence").run(quick=True, out=str(tmp_path))["rows"]
     for hydro in (True, False):
