@@ -199,6 +199,7 @@ def test_cli_run_writes_results_summary_and_figure(tmp_path):
     assert ds.attrs["rodsde_version"] == rs.__version__
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_implicit_thermal_run_chooses_and_records_its_step(tmp_path):
     # N = 10, L_p/L = 1e3 at omega = 0.5 omega_c: the implicit scheme's step is set by
     # the slow dynamics, 1 / omega_c, about 45x the explicit stability limit (the ratio

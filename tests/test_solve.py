@@ -50,6 +50,7 @@ def test_rotating_frame_refuses_the_lab_frame():
     assert rs.frame_rate(rod, 0.0, y0, 0.0) == 0.0
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_rotating_frame_gives_the_lab_trajectory(getkey):
     # The dynamics is invariant under rotations about the axis, so integrating in a
     # frame turning at any rate and turning back reproduces the lab-frame solution.

@@ -10,6 +10,7 @@ import rodsde as rs
 from .helpers import random_configuration, random_rod, thermal_steps
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_linearly_implicit_scheme_is_stable_far_beyond_the_explicit_limit(getkey):
     # N = 30, L_p/L = 1e3: Euler-Maruyama is unstable above ~2.8e-6 tau0 (the twist
     # mode); the linearly implicit scheme runs at 1000x that, with the bonds held at

@@ -354,6 +354,7 @@ def test_given_brownian_path(getkey):
         rs.solve_thermal(rod, y0, t0, 20, dt, None)
 
 
+@pytest.mark.slow  # about a minute on two cores
 def test_ensembles_batch_over_keys_and_parameters(getkey):
     rod = undriven_chain(n_bonds=4)
     y0, dt = rs.arc(rod, 0.3), jnp.asarray(1e-3)
