@@ -14,19 +14,12 @@ from ._continuation import Branch
 
 __all__ = ["diagram_dataset", "diagram_summary", "plot_diagram"]
 
-_UNITS = dict(
-    chi="rad/tau0",
-    base_torque="k_BT",
-    end_radius_over_length="1",
-    base_velocity="a/tau0",
-    extension="1",
-)
-_LONG = dict(
-    chi="crankshaft frequency chi",
-    base_torque="base torque M",
-    end_radius_over_length="end radius R/L",
-    base_velocity="propulsion velocity V_par",
-    extension="extension (x_end - x_base)/L",
+_ATTRS = dict(  # name: (units, long_name)
+    chi=("rad/tau0", "crankshaft frequency chi"),
+    base_torque=("k_BT", "base torque M"),
+    end_radius_over_length=("1", "end radius R/L"),
+    base_velocity=("a/tau0", "propulsion velocity V_par"),
+    extension=("1", "extension (x_end - x_base)/L"),
 )
 
 
@@ -45,7 +38,7 @@ def _branch_variables(branch: Branch, n_bonds: int) -> dict:
         f"{branch.name}_arclength": (dim, branch.arclength, {"units": "scaled arclength"}),
     }
     for name, v in values.items():
-        out[f"{branch.name}_{name}"] = (dim, v, {"units": _UNITS[name], "long_name": _LONG[name]})
+        out[f"{branch.name}_{name}"] = (dim, v, dict(zip(("units", "long_name"), _ATTRS[name])))
     ev = branch.eigenvalues
     attrs = {"units": "1/tau0", "long_name": "leading eigenvalues (co-rotating frame)"}
     out[f"{branch.name}_eigenvalue_real"] = ((dim, "mode"), ev.real, attrs)

@@ -23,7 +23,7 @@ from jaxtyping import Array, Float, PRNGKeyArray
 
 from ._observables import crankshaft_frequency, end_radius, Observables, observables, rate
 from ._rod import Rod
-from ._solve import solve_deterministic, solve_thermal
+from ._solve import solve_deterministic, solve_thermal, turning_frame_refusal
 from ._states import FOLD_EXTENSION, is_straight
 
 
@@ -100,8 +100,7 @@ def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float |
     the instantaneous crankshaft frequency once R/L > `turn_when`, else 0 (the lab); 0 for
     a rod with intrinsic curvature, whose dynamics is not invariant under rotations about
     x, or for a rod whose reference frame does not turn with it (`LabFrame`)."""
-    curved = np.any(np.asarray(rod.intrinsic_strain)[:2] != 0)
-    if turn_when is None or curved or not rod.frame.turns_about_x:
+    if turn_when is None or turning_frame_refusal(rod) is not None:
         return 0.0
     radius, chi = _radius_and_chi(rod, jnp.asarray(t, dtype=float), jnp.asarray(y, dtype=float))
     if float(radius) / rod.n_bonds <= turn_when:

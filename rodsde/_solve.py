@@ -117,6 +117,27 @@ def _solution(sol, mean_step, end_azimuth):
     )
 
 
+def turning_frame_refusal(rod: Rod) -> str | None:
+    """Why `rod` cannot be solved in a frame turning about x, or None if it can: its
+    dynamics must be invariant under rotations about x, which intrinsic curvature and a
+    reference frame tied to the lab (`LabFrame`) break."""
+    curved = not isinstance(rod.intrinsic_strain, jax.core.Tracer) and bool(
+        np.any(np.asarray(rod.intrinsic_strain)[:2] != 0)
+    )
+    if curved:
+        return (
+            "frame_rotation must be 0 for a rod with intrinsic curvature "
+            "(intrinsic_strain[:2] != 0): its dynamics is not invariant under "
+            "rotations about x."
+        )
+    if not rod.frame.turns_about_x:
+        return (
+            f"frame_rotation must be 0 for a rod with {type(rod.frame).__name__}: its "
+            "twist angles are not invariant under rotations about x (use TransportFrame)."
+        )
+    return None
+
+
 def default_ode_solver() -> dfx.AbstractSolver:
     """Kvaerno5 (L-stable ESDIRK, order 5) with a Newton root finder.
 
@@ -173,21 +194,9 @@ def solve_deterministic(
             raise ValueError(
                 f"frame_rotation must be a finite scalar (rad/tau0), got {frame_rotation!r}."
             )
-        curved = not isinstance(rod.intrinsic_strain, jax.core.Tracer) and bool(
-            np.any(np.asarray(rod.intrinsic_strain)[:2] != 0)
-        )
-        if float(rotation) != 0 and curved:
-            raise ValueError(
-                "frame_rotation must be 0 for a rod with intrinsic curvature "
-                "(intrinsic_strain[:2] != 0): its dynamics is not invariant under "
-                "rotations about x."
-            )
-        if float(rotation) != 0 and not rod.frame.turns_about_x:
-            raise ValueError(
-                f"frame_rotation must be 0 for a rod with {type(rod.frame).__name__}: its "
-                "twist angles are not invariant under rotations about x (use "
-                "TransportFrame)."
-            )
+        refusal = turning_frame_refusal(rod)
+        if float(rotation) != 0 and refusal is not None:
+            raise ValueError(refusal)
     tolerances = []
     for name, given in (("rtol", rtol), ("atol", atol)):
         value = jnp.asarray(given, dtype=float)
