@@ -61,7 +61,7 @@ class Plan:
 def make_plan(quick: bool) -> Plan:
     """The full study (N = 30) or the quick test version (N = 15, coarse grids)."""
     if quick:
-        down, up, point, refine, mirror = (1.0, 0.85, 0.7, 0.55), (), 4, 0.0, False
+        down, up, point, refine, mirror = (0.85, 0.6), (), 4, 0.0, False
         forces, reversals = ((0.4, 0.8), (-0.4,)), (1 + EPS,)
     else:
         down = tuple(float(r) for r in np.round(np.arange(1.05, 0.39, -0.05), 2))

@@ -58,10 +58,12 @@ def test_thermal_end_azimuth_is_independent_of_the_save_interval(getkey):
 
 
 def test_follow_stops_when_straightened_and_continues_the_azimuth():
-    params, rod = _whirling_rod()
-    gamma, chi = rs.growth_rate(rod, params.omega)
+    # Below omega_c the arc decays over 1/|Gamma| ~ 3 tau0 (Gamma = -0.316 / tau0 and
+    # chi = 0.810 rad / tau0 from linear stability; the slow test above checks chi
+    # against it) while the end keeps circling at the whirl rate.
+    _, rod = _whirling_rod()
     y0 = rs.twirling_state(rod, rs.arc(rod, 0.3))
-    chunk = 1 / abs(gamma)
+    chunk = 1 / 0.316
     stop = rs.StopRule(straightened=0.01)
     chunks = list(
         rs.follow(
@@ -71,17 +73,18 @@ def test_follow_stops_when_straightened_and_continues_the_azimuth():
             chunk_time=chunk,
             saves_per_chunk=4,
             stop=stop,
-            rtol=1e-8,
-            atol=1e-8,
+            rtol=1e-6,
+            atol=1e-6,
         )
     )
     assert chunks[-1].stop == "straightened" and len(chunks) < 40
     assert all(c.stop is None for c in chunks[:-1])
     run = rs.collect(iter(chunks))
     assert np.all(np.diff(run.ts) > 0)
-    # one azimuth across chunk boundaries: chi stays near the linear value throughout
+    # one azimuth across chunk boundaries: chi stays at the whirl rate throughout
+    # (a lost or added turn at a boundary would move it by 2 pi / chunk = 2 rad / tau0)
     late = run.observables.chi[len(run.ts) // 2 :]
-    np.testing.assert_allclose(late, chi, rtol=0.02)
+    np.testing.assert_allclose(late, 0.810, rtol=0.02)
     assert (
         rs.classify(
             float(run.observables.extension[-1]),

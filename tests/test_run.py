@@ -104,7 +104,7 @@ def test_failed_chunk_keeps_frames(tmp_path):
     np.testing.assert_allclose(ds["time"].values, [0.0, 0.005, 0.01, 0.015], atol=1e-12)
 
 
-def test_cli_bad_input_one_line_error(tmp_path):
+def test_cli_bad_input_one_line_error(tmp_path, capsys):
     for args, name in [
         (["--bonds", "1"], "--bonds"),
         (["--persistence", "-3"], "--persistence"),
@@ -112,15 +112,21 @@ def test_cli_bad_input_one_line_error(tmp_path):
         (["--twist-ratio", "0"], "--twist-ratio"),
         (["--no-such-flag"], "--no-such-flag"),
     ]:
-        proc = subprocess.run(
-            [sys.executable, "-m", "rodsde._cli", "run", *args, "--out", str(tmp_path)],
-            capture_output=True,
-            text=True,
-        )
-        assert proc.returncode != 0
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and name in lines[0], proc.stderr
-        assert "Traceback" not in proc.stderr
+        try:
+            code = main(["run", *args, "--out", str(tmp_path)])
+        except SystemExit as exit:  # argparse's own refusals
+            code = exit.code
+        assert code != 0
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and name in lines[0], lines
+    # and from a real process, where nothing but that line reaches stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "rodsde._cli", "run", "--bonds", "1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode != 0 and len(lines) == 1 and "--bonds" in lines[0], proc.stderr
 
 
 def test_cli_unreadable_results_file(tmp_path, capsys):
