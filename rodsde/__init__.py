@@ -17,6 +17,7 @@ from ._analysis import (
     ParabolaFit as ParabolaFit,
     running_mean as running_mean,
 )
+from ._animate import animate as animate, ffmpeg_executable as ffmpeg_executable, Movie as Movie
 from ._base import (
     AbstractBase as AbstractBase,
     AbstractHeldBase as AbstractHeldBase,
@@ -86,6 +87,7 @@ from ._equilibrium import (
     clamped_chain_statistics as clamped_chain_statistics,
     stationary_covariance as stationary_covariance,
 )
+from ._export import export_trajectory as export_trajectory
 from ._follow import (
     Chunk as Chunk,
     collect as collect,
@@ -235,6 +237,7 @@ from ._units import (
     PhysicalParameters as PhysicalParameters,
     ReducedParameters as ReducedParameters,
 )
+from ._view import render_frame as render_frame, view_basis as view_basis
 
 
 __version__ = importlib.metadata.version("rodsde")

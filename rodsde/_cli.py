@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
 from ._memory import check_memory
 
 
@@ -231,6 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
         "rod is bent, R/L > 0.05, each chunk turns with its crankshaft frequency, "
         "where the whirling rod is nearly at rest and the solver's steps are ~10x longer)",
     )
+    run.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write DIR/movie.mp4 (DIR/movie.gif where ffmpeg is absent); see rodsde animate",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
     crit = sub.add_parser(
@@ -341,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--retry-failed", action="store_true", help="compute the points that failed again"
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_view_parsers(sub, _positive, _positive_int, _finite)
     return parser
 
 
@@ -583,6 +590,10 @@ def _run(args) -> int:
     rs.plot_run(ds, os.path.join(args.out, "figure.png"), omega_c=omega_c)
     if not args.quiet:
         print(f"state: {label}; wrote {path}, summary.json and figure.png in {wall:.0f} s")
+    if args.animate:
+        movie = rs.animate(ds, os.path.join(args.out, "movie.mp4"), omega_c=omega_c)
+        if not args.quiet:
+            print(movie.describe())
     return 0
 
 
@@ -686,6 +697,10 @@ def main(argv=None) -> int:
                 return _critical(args)
             if args.command == "branch":
                 return _branch(args)
+            if args.command == "animate":
+                return animate_command(args)
+            if args.command == "export":
+                return export_command(args)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"rodsde {args.command}: error: {err}", file=sys.stderr)
         return 1

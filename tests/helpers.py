@@ -176,3 +176,47 @@ def schur_mobility(r, base):
         return f, mff, mff
     coupling = mu[np.ix_(f, c)] @ np.linalg.solve(mu[np.ix_(c, c)], mu[np.ix_(c, f)])
     return f, mff - coupling, mff
+
+
+def write_results(path, times, positions, psi, omega=0.0, base="free", frame="TransportFrame"):
+    """A results file (`rodsde.ResultsFile`) holding the given frames, for the readers:
+    `positions` (times, beads, 3) and co-rotating angles `psi` (times, bonds) under a
+    constant drive `omega`. The twist density is computed from them, R, the end azimuth
+    and chi from the free end; the other series are made up (M = 100 + t)."""
+    times = np.asarray(times, float)
+    positions = np.asarray(positions, float)
+    psi = np.asarray(psi, float)
+    n_bonds = positions.shape[1] - 1
+    reference = {"TransportFrame": rs.TransportFrame, "LabFrame": rs.LabFrame}[frame]()
+    theta = psi + omega * times[:, None]
+    twist = jax.vmap(lambda r, th: rs.twist_density(r, th, reference))(
+        jnp.asarray(positions), jnp.asarray(theta)
+    )
+    end = positions[:, -1]
+    azimuth = np.unwrap(np.arctan2(end[:, 2], end[:, 1]))
+    obs = {name: np.zeros(len(times)) for name in rs._io._TIME_SERIES}
+    obs.update(
+        end_radius=np.hypot(end[:, 1], end[:, 2]),
+        end_azimuth=azimuth,
+        chi=np.gradient(azimuth, times) if len(times) > 1 else np.zeros(1),
+        base_torque=100.0 + times,
+        omega=np.full(len(times), float(omega)),
+        twist_density=np.asarray(twist),
+    )
+    results = rs.ResultsFile(path)
+    reduced = dict(n_bonds=n_bonds, persistence_ratio=10.0, omega_ratio=1.0, omega_c_theory=3.0)
+    results.create(n_bonds, dict(reduced=reduced, thermal=False, base=base, frame=frame))
+    results.append(0, times, positions, psi, obs, dt_last=0.1)
+    return path
+
+
+def whirling_rod(n_frames=7, n_bonds=8, alpha=1.0, chi=0.5, omega=2.0):
+    """(times, positions, psi) of an arc of bending angle `alpha` turning rigidly about x
+    at `chi`, its angles psi growing linearly along the chain and in time."""
+    times = 0.3 * np.arange(n_frames)
+    rod = random_rod(n_bonds=n_bonds)
+    r0, _ = rod.unpack(rs.arc(rod, alpha))
+    positions = np.stack([np.asarray(r0) @ np.asarray(rotation([1, 0, 0], chi * t)).T
+                          for t in times])  # fmt: skip
+    psi = 0.05 * np.arange(n_bonds)[None, :] * (1 + times[:, None]) - omega * times[:, None]
+    return times, positions, psi
