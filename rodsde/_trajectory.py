@@ -54,9 +54,9 @@ def read_trajectory(
     ds = ds.isel(time=slice(None, None, int(every)))
     kept = ds.sizes["time"]
     if kept < min_frames:
-        thinned = f" (every {every}-th of {n})" if every > 1 else ""
+        thinned = f" (every {every} of its {n} frames)" if every > 1 else ""
         raise ValueError(
-            f"{name} holds {kept} frame{'s' if kept != 1 else ''}{thinned}; "
+            f"{name} gives {kept} frame{'s' if kept != 1 else ''}{thinned}; "
             f"at least {min_frames} are needed"
         )
     return ds

@@ -17,7 +17,8 @@ def _subparsers(parser):
 @pytest.mark.parametrize("command", sorted(_subparsers(build_parser())))
 def test_every_default_round_trips(command):
     parser = build_parser()
-    command = [command, "spec.toml"] if command == "sweep" else [command]  # its one argument
+    positional = {"sweep": "spec.toml", "animate": "results.nc", "export": "results.nc"}
+    command = [command, positional[command]] if command in positional else [command]
     defaults = vars(parser.parse_args(command))
     checked = 0
     for action in _subparsers(parser)[command[0]]._actions:
@@ -27,7 +28,7 @@ def test_every_default_round_trips(command):
         parsed = vars(parser.parse_args([*command, option, str(action.default)]))
         assert parsed == defaults, option
         checked += 1
-    assert checked >= (1 if command[0] == "sweep" else 3)
+    assert checked >= {"sweep": 1, "export": 2}.get(command[0], 3)
 
 
 def test_seed_zero_is_accepted_and_negative_refused(capsys):
