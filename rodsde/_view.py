@@ -67,9 +67,10 @@ class _Frames:
     d2: np.ndarray
     twist: np.ndarray  # (time, vertices), rad/a
     series: dict  # name -> (time,)
+    shift: np.ndarray  # (time,): x of the base, subtracted from r when following it (a)
 
 
-def _prepare(ds: xr.Dataset, view: str) -> _Frames:
+def _prepare(ds: xr.Dataset, view: str, follow: bool) -> _Frames:
     if view not in VIEWS:
         raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     r = np.asarray(ds["positions"].values, dtype=float)
@@ -79,6 +80,8 @@ def _prepare(ds: xr.Dataset, view: str) -> _Frames:
         # that whirls rigidly at chi, the overwhirled state, stands still.
         phi = -np.asarray(ds["end_azimuth"].values, dtype=float)
         r, d1, d2 = (_turn_about_x(v, phi) for v in (r, d1, d2))
+    shift = r[:, 0, 0].copy() if follow else np.zeros(len(r))
+    r = r - np.stack([shift, 0 * shift, 0 * shift], axis=-1)[:, None]
     n = r.shape[1] - 1
     series = {}
     for name, scale in (("end_radius", 1.0 / n), ("chi", 1.0), ("base_torque", 1.0)):
@@ -91,6 +94,7 @@ def _prepare(ds: xr.Dataset, view: str) -> _Frames:
         d2=d2,
         twist=np.asarray(ds["twist_density"].values, dtype=float),
         series=series,
+        shift=shift,
     )
 
 
@@ -127,11 +131,13 @@ class Scene:
         dpi: int = 100,
     ):
         width, height = _size(size)
-        self.frames = f = _prepare(ds, view)
+        # A clamped base stays at the origin; a sliding or free one is followed, and the
+        # dashes of the axis move past it.
+        self.clamped = _attributes(ds).get("base", "clamped") == "clamped"
+        self.frames = f = _prepare(ds, view, follow=not self.clamped)
         self.ribbon = ribbon
         self.omega_c = omega_c if omega_c is not None else omega_c_of(ds)
         self.camera = view_basis(elevation, azimuth)
-        self.clamped = _attributes(ds).get("base", "clamped") == "clamped"
         x_max = float(f.r[..., 0].max())
         x_min = float(f.r[..., 0].min())
         self.axis_x = (min(x_min, 0.0) - 1.5, x_max + 2.0)
@@ -157,6 +163,8 @@ class Scene:
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal", adjustable="box")
         view_name = "lab frame" if view == "lab" else r"turning with the free end ($\chi$)"
+        if not self.clamped:
+            view_name += ", following the base"
         ax.set_title(f"{_title(ds)}\n{view_name}", fontsize=fs)
         self.clock = ax.text(0.01, 0.01, "", transform=ax.transAxes, fontsize=fs)
 
@@ -185,8 +193,10 @@ class Scene:
         for k, (name, values) in enumerate(f.series.items()):
             axk = fig.add_subplot(grid[k, 1], sharex=first)
             first = first or axk
-            if name == "end_radius":
+            positive = values[values > 0]
+            if name == "end_radius" and positive.size and positive.max() > 10 * positive.min():
                 axk.semilogy(f.t, np.maximum(values, 1e-12), lw=1)
+                axk.yaxis.set_minor_formatter(mpl.ticker.NullFormatter())
             else:
                 axk.plot(f.t, values, lw=1)
             axk.set_ylabel(labels[name], fontsize=fs)
@@ -216,7 +226,7 @@ class Scene:
     def show(self, i: int) -> None:
         """Draw frame `i` (0-based)."""
         f = self.frames
-        polys, colours, depths = self._rod(f.r[i], f.d1[i], f.d2[i], f.twist[i])
+        polys, colours, depths = self._rod(f.r[i], f.d1[i], f.d2[i], f.twist[i], f.shift[i])
         order = np.argsort(depths, kind="stable")
         self.polys.set_verts([polys[j] for j in order])
         self.polys.set_facecolor(colours[order])
@@ -225,13 +235,15 @@ class Scene:
         stamp = rf"t = {t:.4g} $\tau_0$"
         if self.omega_c is not None:
             stamp += rf" = {t * self.omega_c:.4g} / $\omega_c$"
+        if not self.clamped:
+            stamp += f"\nbase at x = {f.shift[i]:.4g} a"
         self.clock.set_text(stamp)
         for line, dot, values in self.cursors:
             line.set_xdata([t, t])
             dot.set_data([t], [values[i]])
         self.index = i
 
-    def _rod(self, r, d1, d2, twist):
+    def _rod(self, r, d1, d2, twist, shift):
         """Polygons (screen coordinates), RGBA colours and depths of one frame."""
         cam = self.camera
         polys, colours, depths = [], [], []
@@ -244,7 +256,8 @@ class Scene:
 
         # Rotation axis, dashed, one polygon per dash so the rod passes in front and behind.
         x0, x1 = self.axis_x
-        edges = np.arange(x0, x1, 0.8)
+        edges = np.arange(x0 - shift % 1.6, x1, 0.8)
+        edges = edges[: len(edges) // 2 * 2]
         for a, b in zip(edges[::2], edges[1::2]):
             seg = np.array([[a, 0, 0], [b, 0, 0]])
             screen = seg @ cam[:2].T
