@@ -39,6 +39,9 @@ extra_javascript:
 
 plugins:
   - search
+  - mkdocs-jupyter:
+      execute: false
+      include: ["examples/*.ipynb"]
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -68,6 +71,8 @@ nav:
   - Runs, observables and states: layers.md
   - Running at scale: scale.md
   - The bifurcation diagram by continuation: continuation.md
+  - Gallery: gallery.md
+  - "Example: a first run in a notebook": examples/quickstart.ipynb
   - Studies:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
       - Linear stability and omega_c: studies/stability.md
@@ -90,6 +95,7 @@ nav:
       - Steady states and propulsion: api/steady.md
       - States and reductions: api/analysis.md
       - Results files and runs: api/io.md
+      - Movies and export: api/viewing.md
       - Sweeps: api/sweeps.md
       - Linear stability: api/stability.md
       - Continuation and bifurcations: api/continuation.md
