@@ -25,6 +25,8 @@ def test_gif_has_the_frames_and_size_asked_for(whirl, tmp_path):
     assert movie.describe().startswith(f"wrote {movie.path} (GIF, 4 frames of 320x240 px")
 
 
+# JAX warns of any fork; ffmpeg's is followed at once by an exec.
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
 def test_mp4_has_the_frames_and_size_asked_for(whirl, tmp_path):
     if rs.ffmpeg_executable() is None:
         pytest.skip("no ffmpeg")
