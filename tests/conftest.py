@@ -6,9 +6,14 @@ import tempfile
 
 # The suite's time is mostly XLA:CPU compilation. Without the fusion emitters an
 # integrator compiles in ~30 % less time and maps 5x fewer kernels; its results agree to
-# rounding, and an implicit step runs as fast. Set before the CPU backend starts.
+# rounding, and an implicit step runs as fast. LLVM's optimisation level 1 (instead of
+# the default 2) takes another ~40 % off the compile-bound tests (a linear-stability test
+# 21.7 -> 11.8 s, a followed run 25.3 -> 16.3 s) while a run-bound equilibrium test
+# keeps its speed (27.8 -> 26.6 s; level 0 made it 46.5 s), with the same results. Set
+# before the CPU backend starts.
 os.environ["XLA_FLAGS"] = (
-    os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false"
+    os.environ.get("XLA_FLAGS", "")
+    + " --xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=1"
 ).strip()
 
 import jax
