@@ -113,6 +113,12 @@ from ._mobility import (
     rotne_prager as rotne_prager,
     RotnePrager as RotnePrager,
 )
+from ._noise import (
+    AbstractNoiseMethod as AbstractNoiseMethod,
+    CholeskyNoise as CholeskyNoise,
+    lanczos_sqrt as lanczos_sqrt,
+    LanczosNoise as LanczosNoise,
+)
 from ._observables import (
     base_velocity as base_velocity,
     crankshaft_frequency as crankshaft_frequency,

@@ -19,6 +19,7 @@ from ._energy import elastic_energy, ElasticEnergy, Strains, strains
 from ._frames import AbstractFrame, tangents, TransportFrame
 from ._mechanics import elastic_forces, kinematic_twist, twist_rates
 from ._mobility import AbstractMobility, FreeDraining, RotnePrager
+from ._noise import AbstractNoiseMethod, CholeskyNoise
 from ._units import ReducedParameters
 from ._validate import finite, integer, nonnegative, positive
 
@@ -27,14 +28,6 @@ __all__ = ["Rod", "BASES"]
 
 _BASES = {base.name: base for base in (ClampedBase, AxialBase, FreeBase)}
 BASES = tuple(_BASES)
-
-
-def _matvec(matrix, vector):
-    # As a two-column product: XLA:CPU fuses a matrix-vector product with the
-    # elementwise producers of its vector and recomputes them once per row, which for
-    # a freshly drawn noise vector means drawing it 3(N+1) times.
-    pair = jnp.stack([vector, jnp.zeros_like(vector)], axis=1)
-    return (matrix @ pair)[:, 0]
 
 
 class Rod(eqx.Module):
@@ -57,6 +50,9 @@ class Rod(eqx.Module):
       `AxialBase()` (free to slide along x) or `FreeBase()`; `Rod(base=...)` takes one
       of these or its name, `"clamped"`, `"axial"` or `"free"`, and `rod.base` is the
       name.
+    - `noise`: how the Brownian displacements are drawn, `CholeskyNoise()` (default,
+      exact, dense) or `LanczosNoise(tolerance, max_iterations)` (matrix-free, for
+      long filaments).
     """
 
     n_bonds: int = eqx.field(static=True)
@@ -71,6 +67,7 @@ class Rod(eqx.Module):
     mobility: AbstractMobility
     frame: AbstractFrame
     base_condition: AbstractBase
+    noise: AbstractNoiseMethod
 
     def __init__(
         self,
@@ -86,6 +83,7 @@ class Rod(eqx.Module):
         mobility: AbstractMobility | None = None,
         frame: AbstractFrame | None = None,
         base: str | AbstractBase = "clamped",
+        noise: AbstractNoiseMethod | None = None,
     ):
         n_bonds = integer("n_bonds (N)", n_bonds, 2)
         if isinstance(base, str):
@@ -108,6 +106,7 @@ class Rod(eqx.Module):
         self.mobility = RotnePrager() if mobility is None else mobility
         self.frame = TransportFrame() if frame is None else frame
         self.base_condition = base
+        self.noise = CholeskyNoise() if noise is None else noise
 
     @classmethod
     def from_reduced(
@@ -275,21 +274,26 @@ class Rod(eqx.Module):
 
     def diffusion(self, t, y: Float[Array, " state"]) -> Float[Array, "state noise"]:
         """Noise amplitude G with dy = ... + G dW (dW of shape `(noise_size,)`):
-        sqrt(2 k_BT) chol(mu_eff) on the positions and sqrt(2 k_BT mu_r) on the undriven
-        twists, so that <dy dy^T> = 2 k_BT diag(mu_eff, mu_r) dt."""
+        sqrt(2 k_BT) S on the positions, S the dense square root of mu_eff that `noise`
+        applies (the Cholesky factor, or mu_eff^(1/2) for `LanczosNoise`), and
+        sqrt(2 k_BT mu_r) on the undriven twists, so that
+        <dy dy^T> = 2 k_BT diag(mu_eff, mu_r) dt."""
         r, _ = self.unpack(y)
         n3 = 3 * self.n_beads
         g = jnp.zeros((self.state_size, self.noise_size), y.dtype)
-        g = g.at[:n3, :n3].set(jnp.sqrt(2 * self.temperature) * self.noise_factor(r))
+        s = self.noise.factor(self.base_condition, self.mobility, r)
+        g = g.at[:n3, :n3].set(jnp.sqrt(2 * self.temperature) * s)
         rows = n3 + np.arange(1, self.n_bonds)
         cols = n3 + np.arange(self.n_bonds - 1)
         return g.at[rows, cols].set(jnp.sqrt(2 * self.temperature * self.rotational_mobility))
 
     def noise_to_state(self, y, dw: Float[Array, " noise"]) -> Float[Array, " state"]:
-        """G(y) dW without materialising G."""
+        """G(y) dW without materialising G (with `LanczosNoise`, without forming any
+        dense matrix)."""
         r, _ = self.unpack(y)
         n3 = 3 * self.n_beads
-        dr = jnp.sqrt(2 * self.temperature) * _matvec(self.noise_factor(r), dw[:n3])
+        dr = self.noise.increment(self.base_condition, self.mobility, r, dw[:n3])
+        dr = jnp.sqrt(2 * self.temperature) * dr
         dth = (
             jnp.zeros(self.n_bonds, y.dtype)
             .at[1:]
