@@ -200,10 +200,13 @@ class LanczosNoise(AbstractNoiseMethod):
 
     def __check_init__(self):
         tol = self.tolerance
-        if isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 < tol < 1:
+        if isinstance(tol, bool) or not isinstance(tol, int | float | np.floating):
+            raise ValueError(f"tolerance must be a number in (0, 1), got {tol!r}.")
+        if not 0 < tol < 1:
             raise ValueError(f"tolerance must be a number in (0, 1), got {tol!r}.")
         its = self.max_iterations
         if isinstance(its, bool) or not isinstance(its, int | np.integer) or its < 2:
+            # a float, even a whole one, is refused: this is a static loop length
             raise ValueError(f"max_iterations must be an integer >= 2, got {its!r}.")
 
     def sqrt_product(
@@ -228,8 +231,14 @@ class LanczosNoise(AbstractNoiseMethod):
         return x
 
     def factor(self, base, mobility, positions):
-        lam, q = jnp.linalg.eigh(base.effective_mobility(mobility, positions))
-        return (q * jnp.sqrt(jnp.maximum(lam, 0.0))) @ q.T
+        # On the free block only: the held coordinates' zero eigenvalues would otherwise
+        # mix with the others' and leak sqrt(round-off) into the held rows.
+        free = np.setdiff1d(np.arange(positions.size), np.asarray(base.held, dtype=int))
+        meff = base.effective_mobility(mobility, positions)[np.ix_(free, free)]
+        lam, q = jnp.linalg.eigh(meff)
+        root = (q * jnp.sqrt(jnp.maximum(lam, 0.0))[None, :]) @ q.T
+        out = jnp.zeros((positions.size, positions.size), positions.dtype)
+        return out.at[np.ix_(free, free)].set(root)
 
     def settings(self):
         return dict(method=self.name, tolerance=self.tolerance, max_iterations=self.max_iterations)

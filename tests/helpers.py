@@ -54,6 +54,20 @@ def random_configuration(rod, key, alpha=1.2, noise=0.08):
     return r, theta
 
 
+def folded_configuration(rod, gap=0.7):
+    """A hairpin: the chain runs along +x from the base, turns and comes back at a
+    distance `gap` (a), so beads of the two strands face each other closer than a
+    diameter (the overlap branch of the Rotne-Prager tensor)."""
+    n = rod.n_beads
+    out = (n + 1) // 2
+    i = np.arange(n)
+    x = np.where(i < out, i, 2 * (out - 1) - i + 0.5).astype(float)
+    y = np.where(i < out, 0.0, gap)
+    r = np.stack([x, y, 0.1 * np.sin(i)], axis=1)
+    r[:2, 2] = 0.0
+    return jnp.asarray(r)
+
+
 def rotation(axis, angle):
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
