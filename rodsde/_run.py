@@ -272,6 +272,7 @@ def simulate(
         base=rod.base,
         mobility=type(rod.mobility).__name__,
         frame=type(rod.frame).__name__,
+        noise=rod.noise.settings(),
     )
     if thermal:
         step = choose_thermal_step(rod, y0, config.scheme, config.dt, config.dt_safety)

@@ -31,6 +31,7 @@ def test_results_file_is_self_describing(tmp_path):
         assert ds.attrs["seed"] == 3 and ds.attrs["dt"] == pytest.approx(1e-3)
         assert ds.attrs["solver"] == "GeometricEulerMaruyama"
         assert ds.attrs["reduced_n_bonds"] == 4
+        assert ds.attrs["noise_method"] == "cholesky"
         assert "dt_stability_limit" in ds.attrs
         np.testing.assert_allclose(ds["time"].values, 1e-3 * np.arange(2, 21, 2), rtol=1e-12)
 
@@ -71,6 +72,12 @@ def test_resume_refuses_other_parameters(tmp_path):
     with pytest.raises(ValueError, match="other parameters"):
         rs.simulate(
             rod, rs.straight(rod), config, tmp_path / "a.nc", attrs=dict(tag=2), resume=True
+        )
+    # the noise method is one of the parameters (recorded with its settings)
+    lanczos = eqx.tree_at(lambda r: r.noise, rod, rs.LanczosNoise(1e-5, 30))
+    with pytest.raises(ValueError, match="other parameters"):
+        rs.simulate(
+            lanczos, rs.straight(rod), config, tmp_path / "a.nc", attrs=dict(tag=1), resume=True
         )
 
 
