@@ -30,6 +30,33 @@ def _rpy_scalars(dr: Float[Array, "*batch 3"]):
     return iso, aniso, rhat
 
 
+def _rpy_apply(positions, force):
+    """sum_j mu(r_i - r_j) F_j for every bead i, with only (beads, beads) scalar arrays.
+
+    mu_ij F_j = iso_ij F_j + (aniso_ij / r_ij^2) (d_ij . F_j) d_ij, d_ij = r_i - r_j; the
+    separations are formed per component (exactly, also in float32), and the
+    (beads, beads, 3) arrays of a pair-tensor build are never made.
+    """
+    d = [positions[:, None, k] - positions[None, :, k] for k in range(3)]
+    r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+    zero = r2 == 0
+    # Double-where guard as in `_rpy_scalars`: gradients stay finite at r = 0.
+    r = jnp.sqrt(jnp.where(zero, 1.0, r2))
+    far = (r >= 1.0) & ~zero
+    r_far = jnp.where(far, r, 1.0)
+    r_near = jnp.where(far | zero, 1.0, r)
+    inv = 1 / r_far
+    iso = jnp.where(far, 0.375 * inv * (1 + inv**2 / 6), jnp.where(zero, 1.0, 1 - 9 * r_near / 16))
+    # aniso / r^2: 3/(8 r^3) (1 - 1/(2 r^2)) far, 3/(16 r) near, 0 for the self pair
+    scaled = jnp.where(
+        far, 0.375 * inv**3 * (1 - inv**2 / 2), jnp.where(zero, 0.0, 0.1875 / r_near)
+    )
+    proj = scaled * (d[0] * force[None, :, 0] + d[1] * force[None, :, 1] + d[2] * force[None, :, 2])
+    return jnp.stack(
+        [jnp.sum(iso * force[None, :, k] + proj * d[k], axis=1) for k in range(3)], axis=1
+    )
+
+
 def rotne_prager_pair(dr: Float[Array, "3"]) -> Float[Array, "3 3"]:
     """The Rotne-Prager-Yamakawa tensor mu(r_i - r_j) of one pair (units mu0)."""
     iso, aniso, rhat = _rpy_scalars(dr)
@@ -95,11 +122,8 @@ class RotnePrager(AbstractMobility):
         return rotne_prager(positions)
 
     def apply(self, positions, force):
-        # Matrix-free: v_i = sum_j iso_ij F_j + aniso_ij (r^_ij . F_j) r^_ij.
-        dr = positions[:, None, :] - positions[None, :, :]
-        iso, aniso, rhat = _rpy_scalars(dr)
-        proj = jnp.sum(rhat * force[None, :, :], axis=-1)
-        return iso @ force + jnp.sum((aniso * proj)[..., None] * rhat, axis=1)
+        # Matrix-free: O(N^2) work; XLA fuses the pair scalars into the row sums.
+        return _rpy_apply(positions, force)
 
     def columns(self, positions, beads):
         n = positions.shape[0]

@@ -72,23 +72,24 @@ def lanczos_sqrt(
     breakdown = jnp.finfo(dtype).eps ** 0.75
     index = np.arange(m)
 
-    def approximation(j, alpha, beta, basis):
-        # sqrt(T) e_1 for the leading (j+1) x (j+1) block; the unused block is the
-        # identity, uncoupled, so one fixed-shape eigh serves every j.
+    def coefficients(j, alpha, beta):
+        # y = sqrt(T) e_1 for the leading (j+1) x (j+1) block, zero beyond it; the
+        # unused block is the identity, uncoupled, so one fixed-shape eigh serves every
+        # j (its cost grows as max_iterations^3: keep that small).
         active = index <= j
         diag = jnp.where(active, alpha, 1.0)
         off = jnp.where(index[:-1] < j, beta[:-1], 0.0)
         t = jnp.diag(diag) + jnp.diag(off, 1) + jnp.diag(off, -1)
         lam, q = jnp.linalg.eigh(t)
-        coef = q @ (jnp.sqrt(jnp.maximum(lam, 0.0)) * q[0])
-        return norm * (jnp.where(active, coef, 0.0) @ basis)
+        y = q @ (jnp.sqrt(jnp.maximum(lam, 0.0)) * q[0])
+        return jnp.where(active, y, 0.0)
 
     def cond(state):
-        j, *_, done = state
+        *_, done = state
         return ~done
 
     def body(state):
-        j, basis, alpha, beta, x_old, _, _ = state
+        j, basis, alpha, beta, y_old, _, _ = state
         v = basis[j]
         w = matvec(v)
         a = jnp.dot(v, w)
@@ -100,24 +101,25 @@ def lanczos_sqrt(
         invariant = b <= breakdown * jnp.abs(a)
         nxt = jnp.minimum(j + 1, m - 1)
         basis = basis.at[nxt].set(jnp.where(invariant | (j + 1 >= m), basis[nxt], w / b))
-        x = approximation(j, alpha, beta, basis)
-        size = jnp.linalg.norm(x)
-        change = jnp.linalg.norm(x - x_old) / jnp.where(size > 0, size, 1.0)
+        y = coefficients(j, alpha, beta)
+        # x_j = |z| V y_j with V orthonormal: |x_j - x_(j-1)| / |x_j| from y alone
+        size = jnp.linalg.norm(y)
+        change = jnp.linalg.norm(y - y_old) / jnp.where(size > 0, size, 1.0)
         change = jnp.where(invariant, 0.0, change)
         done = invariant | ((j >= 1) & (change <= tolerance)) | (j + 1 >= m)
-        return j + 1, basis, alpha, beta, x, change, done
+        return j + 1, basis, alpha, beta, y, change, done
 
     init = (
         jnp.asarray(0),
         jnp.zeros((m, n), dtype).at[0].set(v0),
         jnp.zeros(m, dtype),
         jnp.zeros(m, dtype),
-        jnp.zeros(n, dtype),
+        jnp.zeros(m, dtype),
         jnp.asarray(1.0, dtype),
         norm == 0,  # z = 0: x = 0 at once
     )
-    iterations, _, _, _, x, change, _ = lax.while_loop(cond, body, init)
-    return x, iterations, jnp.where(norm == 0, 0.0, change)
+    iterations, basis, _, _, y, change, _ = lax.while_loop(cond, body, init)
+    return norm * (y @ basis), iterations, jnp.where(norm == 0, 0.0, change)
 
 
 class AbstractNoiseMethod(eqx.Module):
@@ -189,12 +191,14 @@ class LanczosNoise(AbstractNoiseMethod):
       each increment, and so, to first order, the relative error of the increments'
       covariance. In (0, 1); default 1e-4.
     - `max_iterations`: most products mu_eff v per increment (static, so the step
-      compiles once and vmaps); >= 2, default 100. Reaching it leaves the error above
-      the tolerance.
+      compiles once and vmaps); >= 2, default 40. Reaching it leaves the error above
+      the tolerance. Each iteration also diagonalises a `max_iterations`-square
+      matrix, so keep it near what the tolerance needs (about 16 at the default
+      tolerance for N = 1000, growing like log N).
     """
 
     tolerance: float = eqx.field(static=True, default=1e-4)
-    max_iterations: int = eqx.field(static=True, default=100)
+    max_iterations: int = eqx.field(static=True, default=40)
     name: ClassVar[str] = "lanczos"
     dense: ClassVar[bool] = False
 

@@ -58,12 +58,21 @@ def test_rotne_prager_divergence_free(name):
 
 
 @pytest.mark.parametrize("mobility", [rs.RotnePrager(), rs.FreeDraining()])
-def test_matrix_free_apply_and_columns(getkey, mobility):
-    r = _chains()["folded"] + 0.05 * jax.random.normal(getkey(), (8, 3))
+@pytest.mark.parametrize("name", ["straight", "folded", "overlapping"])
+def test_matrix_free_apply_and_columns(getkey, mobility, name):
+    r = _chains()[name] + 0.05 * jax.random.normal(getkey(), (8, 3))
     f = jax.random.normal(getkey(), (8, 3))
     mu = mobility(r)
     np.testing.assert_allclose(mobility.apply(r, f).ravel(), mu @ f.ravel(), rtol=1e-12)
     np.testing.assert_allclose(mobility.columns(r, (0, 1)), mu[:, :6], rtol=1e-14)
+    # its derivative in the positions is that of the dense product (the drift's
+    # Jacobian goes through it), finite at the self pairs
+    dr = jax.random.normal(getkey(), (8, 3))
+    _, d_apply = jax.jvp(lambda x: mobility.apply(x, f), (r,), (dr,))
+    _, d_dense = jax.jvp(lambda x: mobility(x) @ f.ravel(), (r,), (dr,))
+    np.testing.assert_allclose(d_apply.ravel(), d_dense, rtol=1e-10, atol=1e-12)
+    g = jax.grad(lambda x: jnp.sum(mobility.apply(x, f) ** 2))(r)
+    assert bool(jnp.all(jnp.isfinite(g)))
 
 
 @pytest.mark.parametrize("mobility", [rs.RotnePrager(), rs.FreeDraining()])
