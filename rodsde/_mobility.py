@@ -9,6 +9,7 @@ import abc
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax import lax
 from jaxtyping import Array, Float
 
 
@@ -30,14 +31,25 @@ def _rpy_scalars(dr: Float[Array, "*batch 3"]):
     return iso, aniso, rhat
 
 
-def _rpy_apply(positions, force):
-    """sum_j mu(r_i - r_j) F_j for every bead i, with only (beads, beads) scalar arrays.
+# Above BLOCKED_FROM beads the matrix-free product runs over blocks of ROWS_PER_BLOCK
+# rows: the (rows, beads) pair arrays of a block stay in cache, and the product needs
+# O(N) memory (at N = 3000 on a 2-core CPU, 3-5x faster than one pass over all pairs).
+# Below it, one pass: inside the Krylov loop of `LanczosNoise` XLA then computes the
+# pair scalars once and keeps them across iterations, which costs (beads, beads) memory
+# but makes an iteration 3-4x cheaper than recomputing them block by block.
+ROWS_PER_BLOCK = 128
+BLOCKED_FROM = 2048
 
-    mu_ij F_j = iso_ij F_j + (aniso_ij / r_ij^2) (d_ij . F_j) d_ij, d_ij = r_i - r_j; the
+
+def _rpy_rows(targets, positions, force):
+    """sum_j mu(t_i - r_j) F_j for the beads at `targets` (rows, 3), with only (rows,
+    beads) scalar arrays.
+
+    mu_ij F_j = iso_ij F_j + (aniso_ij / r_ij^2) (d_ij . F_j) d_ij, d_ij = t_i - r_j; the
     separations are formed per component (exactly, also in float32), and the
-    (beads, beads, 3) arrays of a pair-tensor build are never made.
+    (rows, beads, 3) arrays of a pair-tensor build are never made.
     """
-    d = [positions[:, None, k] - positions[None, :, k] for k in range(3)]
+    d = [targets[:, None, k] - positions[None, :, k] for k in range(3)]
     r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
     zero = r2 == 0
     # Double-where guard as in `_rpy_scalars`: gradients stay finite at r = 0.
@@ -55,6 +67,20 @@ def _rpy_apply(positions, force):
     return jnp.stack(
         [jnp.sum(iso * force[None, :, k] + proj * d[k], axis=1) for k in range(3)], axis=1
     )
+
+
+def _rpy_apply(positions, force):
+    """sum_j mu(r_i - r_j) F_j for every bead i (`ROWS_PER_BLOCK` rows at a time from
+    `BLOCKED_FROM` beads)."""
+    n = positions.shape[0]
+    if n < BLOCKED_FROM or n <= ROWS_PER_BLOCK:
+        return _rpy_rows(positions, positions, force)
+    blocks = -(-n // ROWS_PER_BLOCK)
+    # Padding rows repeat the last bead; their results are dropped.
+    pad = jnp.broadcast_to(positions[-1], (blocks * ROWS_PER_BLOCK - n, 3))
+    targets = jnp.concatenate([positions, pad]).reshape(blocks, ROWS_PER_BLOCK, 3)
+    out = lax.map(lambda t: _rpy_rows(t, positions, force), targets)
+    return out.reshape(-1, 3)[:n]
 
 
 def rotne_prager_pair(dr: Float[Array, "3"]) -> Float[Array, "3 3"]:
@@ -122,7 +148,7 @@ class RotnePrager(AbstractMobility):
         return rotne_prager(positions)
 
     def apply(self, positions, force):
-        # Matrix-free: O(N^2) work; XLA fuses the pair scalars into the row sums.
+        # Matrix-free: O(N^2) work; O(N) memory from `BLOCKED_FROM` beads.
         return _rpy_apply(positions, force)
 
     def columns(self, positions, beads):

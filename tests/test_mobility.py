@@ -59,7 +59,13 @@ def test_rotne_prager_divergence_free(name):
 
 @pytest.mark.parametrize("mobility", [rs.RotnePrager(), rs.FreeDraining()])
 @pytest.mark.parametrize("name", ["straight", "folded", "overlapping"])
-def test_matrix_free_apply_and_columns(getkey, mobility, name):
+@pytest.mark.parametrize("rows_per_block", [128, 3])
+def test_matrix_free_apply_and_columns(getkey, mobility, name, rows_per_block, monkeypatch):
+    # 3 rows per block: 8 beads in three blocks, the last one padded
+    from rodsde import _mobility
+
+    monkeypatch.setattr(_mobility, "ROWS_PER_BLOCK", rows_per_block)
+    monkeypatch.setattr(_mobility, "BLOCKED_FROM", 0)
     r = _chains()[name] + 0.05 * jax.random.normal(getkey(), (8, 3))
     f = jax.random.normal(getkey(), (8, 3))
     mu = mobility(r)
