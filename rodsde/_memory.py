@@ -1,26 +1,57 @@
-"""Refuse a filament whose dense matrices cannot fit in this machine's memory.
+"""Refuse a filament whose large arrays cannot fit in this machine's memory.
 
 The Rotne-Prager mobility couples every pair of beads, so a rod of N bonds holds dense
 float64 matrices of side m = 3(N+1): the mobility, the effective mobility, its Cholesky
 factor, the noise factor, and of side about 4m/3 (the whole state, 4N + 3 entries) the
 diffusion matrix and the implicit solvers' Jacobian and its factorisation, or the
 stability Jacobian and its eigenvectors. Counted with a few temporaries that is
-`_MATRICES` matrices of side m at the peak. This bounds only the part that grows as N^2;
-the process itself (compiled code included) needs a few GiB more.
+`_MATRICES` matrices of side m at the peak. A run that forms none of them (the explicit
+thermal scheme with `LanczosNoise`) needs memory that grows only as N: the matrix-free
+mobility product works on blocks of `ROWS_PER_BLOCK` rows, (rows, N+1) pair arrays at a
+time (all N+1 rows at once below `BLOCKED_FROM` beads, where that is faster), and the
+Krylov iteration keeps a basis of a few tens of 3(N+1) vectors; counted as
+`_BLOCK_ARRAYS` block arrays and `_PER_BEAD` bytes per bead. This bounds only the part
+that grows with N; the process itself (compiled code included) needs a few GiB more.
 """
 
+import math
 import os
+
+from ._mobility import BLOCKED_FROM, ROWS_PER_BLOCK
 
 
 __all__ = ["check_memory"]
 
 _MATRICES = 12  # dense 3(N+1) x 3(N+1) float64 matrices alive at the peak
+# Alive at the peak of a matrix-free step: `_BLOCK_ARRAYS` (rows, N+1) float64 arrays of
+# a block's pair scalars and temporaries, and per bead a Krylov basis of up to 64
+# vectors and a hundred vectors of the state (XLA's temporary buffers of one step,
+# benchmarks/scaling.py, with margin).
+_PER_BEAD = 8 * (3 * 64 + 100)
+_BLOCK_ARRAYS = 16
 
 
-def _estimate(n_bonds: int) -> int:
-    """Peak bytes of the dense matrices of a rod of `n_bonds` bonds."""
-    m = 3 * (n_bonds + 1)
-    return _MATRICES * 8 * m * m
+def _estimate(n_bonds: int, dense: bool = True) -> int:
+    """Peak bytes of the arrays that grow with N, for a rod of `n_bonds` bonds."""
+    if dense:
+        m = 3 * (n_bonds + 1)
+        return _MATRICES * 8 * m * m
+    beads = n_bonds + 1
+    rows = beads if beads < BLOCKED_FROM else ROWS_PER_BLOCK  # see _mobility
+    return beads * (_PER_BEAD + 8 * _BLOCK_ARRAYS * rows)
+
+
+def _largest(available: int, dense: bool) -> int:
+    """The largest N whose large arrays fit in `available` bytes (0 if none)."""
+    if dense:
+        n = math.isqrt(available // (_MATRICES * 8)) // 3 - 1
+    else:
+        n = available // (_PER_BEAD + 8 * _BLOCK_ARRAYS * ROWS_PER_BLOCK) - 1
+    while n > 0 and _estimate(n, dense) > available:
+        n -= 1
+    while _estimate(n + 1, dense) <= available:
+        n += 1
+    return max(n, 0)
 
 
 def _available() -> int | None:
@@ -60,23 +91,33 @@ def _format_bytes(count: int) -> str:
     return f"{n:.1f} {unit}" if n < 10 else f"{n:.0f} {unit}"
 
 
-def check_memory(n_bonds: int, available: int | None = None) -> int:
-    """Refuse a rod whose dense matrices would not fit in memory.
+def check_memory(n_bonds: int, available: int | None = None, *, dense: bool = True) -> int:
+    """Refuse a rod whose large arrays would not fit in memory.
 
     Estimates the peak bytes of the dense 3(N+1) x 3(N+1) float64 matrices for
-    `n_bonds` = N and compares them with `available` bytes (default: `MemAvailable`
-    from `/proc/meminfo`, else the physical memory, lowered to a cgroup's limit; no
-    check where none is known). Returns the estimate in bytes; raises `ValueError` if it
-    exceeds what is available.
+    `n_bonds` = N, or with `dense=False` (a run that forms none: the explicit thermal
+    scheme with `LanczosNoise`) of the blocks of pair scalars and vectors of the
+    matrix-free step, which grow as N, and compares them with `available` bytes (default:
+    `MemAvailable` from `/proc/meminfo`, else the physical memory, lowered to a
+    cgroup's limit; no check where none is known). Returns the estimate in bytes; raises
+    `ValueError`, naming the largest N that fits, if it exceeds what is available.
     """
     if isinstance(n_bonds, bool) or int(n_bonds) != n_bonds or n_bonds < 1:
         raise ValueError(f"n_bonds must be an integer >= 1, got {n_bonds!r}.")
-    need = _estimate(int(n_bonds))
+    need = _estimate(int(n_bonds), dense)
     if available is None:
         available = _available()
     if available is not None and need > available:
+        what = "dense mobility matrices" if dense else "matrix-free step"
         raise ValueError(
-            f"n_bonds = {int(n_bonds)} needs about {_format_bytes(need)} for the dense "
-            f"mobility matrices; this machine has {_format_bytes(available)} available."
+            f"n_bonds = {int(n_bonds)} needs about {_format_bytes(need)} for the {what}; "
+            f"this machine has {_format_bytes(available)} available, enough for n_bonds "
+            f"<= {_largest(available, dense)}"
+            + (
+                f" (n_bonds <= {_largest(available, False)} with LanczosNoise and the "
+                "explicit scheme, which form no dense matrix)."
+                if dense
+                else "."
+            )
         )
     return need

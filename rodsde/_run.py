@@ -262,7 +262,11 @@ def simulate(
     if y0.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
     attrs = dict(attrs or {})
-    check_memory(rod.n_bonds)
+    # Only the explicit thermal scheme with a matrix-free noise forms no dense matrix
+    # (the implicit scheme and the deterministic solver factorise dense Jacobians).
+    check_memory(
+        rod.n_bonds, dense=not (thermal and config.scheme == "explicit") or rod.noise.dense
+    )
     results = ResultsFile(path)
     chunk_time = config.t_end / config.chunks
     meta = dict(

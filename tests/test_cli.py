@@ -1,5 +1,6 @@
 import argparse
 import os
+import re
 import subprocess
 import sys
 
@@ -64,6 +65,23 @@ def test_check_memory():
         rs.check_memory(3000, available=2**20)
     with pytest.raises(ValueError, match="n_bonds must be an integer >= 1"):
         rs.check_memory(0)
+    # The largest N named is the largest that passes; without dense matrices (Lanczos
+    # noise, explicit scheme) N = 3000 fits where the dense matrices do not.
+    gib = 2**30
+    with pytest.raises(
+        ValueError, match=r"enough for n_bonds <= (\d+) \(n_bonds <= (\d+) with"
+    ) as e:
+        rs.check_memory(3000, available=2 * gib)
+    largest, matrix_free = map(
+        int, re.search(r"<= (\d+) \(n_bonds <= (\d+)", str(e.value)).groups()
+    )
+    rs.check_memory(largest, available=2 * gib)
+    with pytest.raises(ValueError):
+        rs.check_memory(largest + 1, available=2 * gib)
+    rs.check_memory(matrix_free, available=2 * gib, dense=False)
+    with pytest.raises(ValueError, match=r"matrix-free step; .* enough for n_bonds <= \d+\.$"):
+        rs.check_memory(matrix_free + 1, available=2 * gib, dense=False)
+    assert rs.check_memory(3000, available=2 * gib, dense=False) < 2 * gib
 
 
 def test_check_memory_without_a_known_limit_checks_nothing(monkeypatch):
@@ -87,7 +105,7 @@ def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert lines[0].startswith(f"rodsde {command}: error: n_bonds = 100000 needs about ")
-    assert lines[0].endswith(" available.") and "TiB" in lines[0]
+    assert "TiB" in lines[0] and re.search(r"available, enough for n_bonds <= \d+ ", lines[0])
     assert not (tmp_path / "out").exists()
 
 

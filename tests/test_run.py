@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import subprocess
 import sys
@@ -79,6 +80,25 @@ def test_resume_refuses_other_parameters(tmp_path):
         rs.simulate(
             lanczos, rs.straight(rod), config, tmp_path / "a.nc", attrs=dict(tag=1), resume=True
         )
+
+
+def test_memory_check_knows_which_runs_form_dense_matrices(tmp_path, monkeypatch):
+    # With room for the pair arrays of N = 4 but not its dense matrices: the explicit
+    # thermal scheme runs with Lanczos noise, not with Cholesky noise or the implicit
+    # scheme.
+    from rodsde import _memory
+
+    monkeypatch.setattr(_memory, "_available", lambda: 18000)
+    rod = _thermal_rod()
+    lanczos = eqx.tree_at(lambda r: r.noise, rod, rs.LanczosNoise(1e-4, 20))
+    config = rs.RunConfig(t_end=0.002, chunks=1, saves_per_chunk=1, dt=1e-3)
+    for r, scheme in ((rod, "explicit"), (lanczos, "implicit")):
+        with pytest.raises(ValueError, match=r"^n_bonds = 4 needs about .* dense mobility"):
+            rs.simulate(
+                r, rs.straight(r), dataclasses.replace(config, scheme=scheme), tmp_path / "a.nc"
+            )
+    ds = rs.simulate(lanczos, rs.straight(rod), config, tmp_path / "b.nc")
+    assert ds.attrs["noise_method"] == "lanczos" and len(ds["time"]) == 1
 
 
 def test_failed_chunk_keeps_frames(tmp_path):
