@@ -58,5 +58,8 @@ class StepBrownianPath(AbstractBrownianPath):
         t0 = jax.lax.stop_gradient(t0)
         t1 = jax.lax.stop_gradient(t1)
         k = self.step_index(t0)
-        key = jr.fold_in(jr.fold_in(self.key, k // 2**31), k % 2**31)
+        if k.dtype == jnp.int64:
+            key = jr.fold_in(jr.fold_in(self.key, k // 2**31), k % 2**31)
+        else:  # float32 programs (jax_enable_x64 off): a 32-bit index, the same keys
+            key = jr.fold_in(jr.fold_in(self.key, jnp.zeros_like(k)), k)
         return jnp.sqrt(t1 - t0) * jr.normal(key, self.shape)
