@@ -67,6 +67,7 @@ nav:
   - Running from the command line: running.md
   - Runs, observables and states: layers.md
   - Running at scale: scale.md
+  - Long filaments and GPUs: large_n.md
   - The bifurcation diagram by continuation: continuation.md
   - Studies:
       - "Fig. 1(a-d): time evolution": studies/fig1.md
