@@ -68,6 +68,28 @@ def folded_configuration(rod, gap=0.7):
     return jnp.asarray(r)
 
 
+def boltzmann_bends(rod, seed=0):
+    """Bead positions of a clamped chain (first bond along +x, unit bonds) whose turning
+    angles are drawn from the exact Boltzmann distribution of the bend energy
+    A (1 - cos phi) at k_BT = 1: u = 1 - cos phi from p(u) ~ exp(-A u) on [0, 2], the
+    azimuth uniform (the bond directions are a Markov chain)."""
+    rng = np.random.default_rng(seed)
+    a = float(rod.bend_modulus)
+    t = np.array([1.0, 0.0, 0.0])
+    ts = [t]
+    for _ in range(rod.n_bonds - 1):
+        u = -np.log(1 - rng.uniform() * (1 - np.exp(-2 * a))) / a
+        cos, azimuth = 1 - u, rng.uniform(0, 2 * np.pi)
+        e1 = np.cross(t, [0.0, 0.0, 1.0] if abs(t[2]) < 0.9 else [1.0, 0.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(t, e1)
+        sin = np.sqrt(max(0.0, 1 - cos**2))
+        t = cos * t + sin * (np.cos(azimuth) * e1 + np.sin(azimuth) * e2)
+        ts.append(t)
+    r = np.concatenate([np.zeros((1, 3)), np.cumsum(ts, axis=0)])
+    return jnp.asarray(r)
+
+
 def rotation(axis, angle):
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])

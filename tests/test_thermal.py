@@ -8,6 +8,7 @@ import pytest
 import rodsde as rs
 
 from .helpers import (
+    boltzmann_bends,
     random_configuration,
     random_rod,
     schur_mobility,
@@ -389,3 +390,68 @@ def test_unstable_step_is_refused(tmp_path):
     limit = rs.max_stable_step(rod, y0)
     with pytest.raises(ValueError, match="largest stable step is"):
         rs.simulate(rod, y0, rs.RunConfig(t_end=1.0, dt=3 * limit), tmp_path / "x.nc")
+
+
+@pytest.mark.slow  # about 3 min on two cores
+def test_equilibrium_bends_of_a_long_chain_with_lanczos_noise(getkey):
+    # N = 200 with Krylov increments. A flexible chain (A = 3) coils up, so the mobility
+    # is that of a compact, partly overlapping configuration. From a straight start the
+    # long-wavelength bending modes need far longer than a test to equilibrate (a
+    # turning angle rotates all of the chain beyond it), and every mode carries the same
+    # share of <1 - cos phi>; so each trajectory starts from an exact Boltzmann sample of
+    # the bends (untwisted), and the test is that the dynamics keeps it: a wrong noise
+    # amplitude or Ito drift moves the ~3/4 of the modes that relax within the run.
+    # Errors from 8 independent trajectories (each one's average over beads and time one
+    # sample); 4 standard errors plus the scheme's O(dt) bias (2 %) and twice the
+    # tolerance. The mean twist must stay 0 (no spurious twist drift).
+    bend, twist, tolerance = 3.0, 3.0, 1e-4
+    rod = rs.Rod(
+        n_bonds=200,
+        bend_modulus=bend,
+        twist_modulus=twist,
+        temperature=1.0,
+        noise=rs.LanczosNoise(tolerance, 40),
+    )
+    starts = jnp.stack(
+        [rod.pack(boltzmann_bends(rod, seed), jnp.zeros(rod.n_bonds)) for seed in range(8)]
+    )
+    dt, n_steps = 1e-3, 2000
+    assert dt < 0.5 * rs.max_stable_step(rod, starts[0])
+    keys = jax.random.split(getkey(), 8)
+    run = eqx.filter_vmap(
+        lambda y0, k: (
+            rs.solve_thermal(
+                rod, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k, save_every=20
+            ).ys
+        )
+    )
+    ys = run(starts, keys)
+    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
+    psi = ys[..., 3 * rod.n_beads :]
+    t = jax.vmap(jax.vmap(rs.tangents))(r)
+    u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
+    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+
+    def check(samples, expected, bias):
+        per_run = jnp.mean(samples, axis=(1, 2))
+        mean = float(jnp.mean(per_run))
+        err = float(jnp.std(per_run) / np.sqrt(len(per_run)))
+        bound = 4 * err + (bias + 2 * tolerance) * abs(expected)
+        assert abs(mean - expected) < bound, (mean, expected, err)
+
+    u_exact = 1 / bend - 2 * np.exp(-2 * bend) / (1 - np.exp(-2 * bend))
+    check(u[:, ys.shape[1] // 2 :], u_exact, 0.02)  # the second half of the run
+    check(omega3, 0.0, 0.0)
+    # and the test can fail: the same run with the noise halved cools the bends
+    cold = eqx.tree_at(lambda r: r.temperature, rod, jnp.asarray(0.25))
+    ys = eqx.filter_vmap(
+        lambda y0, k: (
+            rs.solve_thermal(
+                cold, y0, jnp.asarray(0.0), n_steps, jnp.asarray(dt), k, save_every=20
+            ).ys
+        )
+    )(starts[:2], keys[:2])
+    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
+    t = jax.vmap(jax.vmap(rs.tangents))(r)
+    u_cold = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
+    assert float(jnp.mean(u_cold[:, ys.shape[1] // 2 :])) < 0.8 * u_exact
