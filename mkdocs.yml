@@ -70,6 +70,7 @@ nav:
   - Running from the command line: running.md
   - Runs, observables and states: layers.md
   - Running at scale: scale.md
+  - Long filaments and GPUs: large_n.md
   - The bifurcation diagram by continuation: continuation.md
   - Gallery: gallery.md
   - "Example: a first run in a notebook": examples/quickstart.ipynb
