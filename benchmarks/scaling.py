@@ -35,7 +35,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
-import time
 from pathlib import Path
 
 import diffrax as dfx
@@ -45,21 +44,12 @@ import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 import scipy.linalg as sl
+from engine import best
 
 import rodsde as rs
 
 
 PERSISTENCE, OMEGA_RATIO, ARC = 1e3, 1.2, 0.3
-
-
-def best(fn, repeats):
-    """Smallest wall time (s) of `repeats` calls of `fn` (which blocks until done)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def per_call(f, y0, budget, repeats):
