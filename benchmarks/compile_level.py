@@ -1,12 +1,17 @@
-"""Benchmark: LLVM's optimisation level for XLA:CPU, cold commands end to end.
+"""Benchmark: XLA:CPU compiler settings, cold commands end to end.
 
 Each command runs in a fresh process with an empty compilation cache, so it compiles
-everything it runs, once with XLA's default backend optimisation level (2) and once with
-`--xla_backend_optimization_level=1`, the two alternating so that a drift of the
-machine's speed falls on both alike. Reported per command and level: the wall seconds of
-each repeat, and the load average around it.
+everything it runs, with each of the settings in turn, alternating from one repeat to
+the next so that a drift of the machine's speed falls on all alike:
 
-    python benchmarks/compile_level.py [--repeats 2] [--skip-run]
+- `default`: XLA's defaults;
+- `level1`: `--xla_backend_optimization_level=1` (LLVM's level 1 instead of 2);
+- `tests`: the test suite's settings, level 1 and `--xla_cpu_use_fusion_emitters=false`.
+
+Reported per command and setting: the wall seconds of each repeat, the load average
+before and after it, and each setting's mean over `default`'s.
+
+    python benchmarks/compile_level.py [--repeats 2] [--skip-run] [--settings default,tests]
 """
 
 import argparse
@@ -20,7 +25,11 @@ from pathlib import Path
 
 
 ROOT = Path(__file__).resolve().parent.parent
-LEVELS = {"default": "", "level1": "--xla_backend_optimization_level=1"}
+LEVELS = {
+    "default": "",
+    "level1": "--xla_backend_optimization_level=1",
+    "tests": "--xla_backend_optimization_level=1 --xla_cpu_use_fusion_emitters=false",
+}
 
 
 def commands(out: str, skip_run: bool) -> dict[str, list[str]]:
@@ -54,20 +63,25 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--skip-run", action="store_true", help="leave out the default run")
+    parser.add_argument("--settings", default=",".join(LEVELS), help="which, comma-separated")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "compile_level.json"))
     args = parser.parse_args(argv)
+    settings = args.settings.split(",")
+    if "default" not in settings or not set(settings) <= set(LEVELS):
+        parser.error(f"--settings must include default and be among {', '.join(LEVELS)}")
     results = {}
     for name, cmd in commands("{out}", args.skip_run).items():
-        results[name] = {"command": "rodsde " + " ".join(cmd), **{k: [] for k in LEVELS}}
+        results[name] = {"command": "rodsde " + " ".join(cmd), **{k: [] for k in settings}}
         for repeat in range(args.repeats):
-            order = list(LEVELS) if repeat % 2 == 0 else list(LEVELS)[::-1]
+            order = settings if repeat % 2 == 0 else settings[::-1]
             for level in order:
                 r = timed(cmd, LEVELS[level])
                 results[name][level].append(r)
                 print(f"{name:12s} {level:8s} {r['wall_s']:7.1f} s  load {r['load_before']:.1f}")
-        mean = {k: sum(r["wall_s"] for r in results[name][k]) / args.repeats for k in LEVELS}
-        results[name]["level1_over_default"] = mean["level1"] / mean["default"]
-        print(f"{name:12s} level 1 / default = {results[name]['level1_over_default']:.2f}")
+        mean = {k: sum(r["wall_s"] for r in results[name][k]) / args.repeats for k in settings}
+        for k in settings[1:]:
+            results[name][f"{k}_over_default"] = mean[k] / mean["default"]
+            print(f"{name:12s} {k} / default = {mean[k] / mean['default']:.2f}")
     results["cpu_count"] = os.cpu_count()
     results["date"] = time.strftime("%Y-%m-%d %H:%M")
     Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
