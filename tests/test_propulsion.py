@@ -6,6 +6,10 @@ import pytest
 from .helpers import load_study
 
 
+# The quick study takes about three minutes on two cores.
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     module = load_study("fig2_propulsion")

@@ -88,6 +88,7 @@ def test_ramp_drives_its_levels():
     np.testing.assert_array_equal(member.key, jax.random.PRNGKey(3))
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_run_ramps_is_each_ramp_on_its_own():
     # A ramp's run does not depend on the other ramps, on their substeps or on the
     # slots: the same as the ensemble of that ramp alone. With substeps m its holds,

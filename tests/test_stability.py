@@ -31,6 +31,7 @@ def test_spectrum_does_not_depend_on_reference_frame():
     np.testing.assert_allclose(ev_lab, ev_tr, rtol=1e-8, atol=1e-8 * np.abs(ev_lab).max())
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_critical_frequency_matches_slender_body_theory():
     # Eq. (6), omega_c = 8.9 mu_r A / L^2, is asymptotically exact for slender rods: the
     # bead model with hydrodynamics lands within 2 % for N = 30 and closer than N = 10.

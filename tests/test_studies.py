@@ -6,6 +6,7 @@ import pytest
 from .helpers import load_study
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_fig1_time_evolution_quick(tmp_path):
     s = load_study("fig1_time_evolution").run(quick=True, out=str(tmp_path))
     # exponential growth, then the fold: the end swings back towards the base, the
@@ -60,6 +61,7 @@ def test_fig1g_stability_diagram_quick(tmp_path):
     assert (tmp_path / "fig1g_stability_diagram.png").exists()
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_hysteresis_zero_temperature_quick(tmp_path):
     s = load_study("hysteresis_zero_temperature").run(quick=True, out=str(tmp_path))
     up = {lv["omega_ratio"]: lv for lv in s["up"]}

@@ -13,6 +13,7 @@ import pytest
 from .helpers import load_study
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_fig1e_thermal_hysteresis_quick(tmp_path):
     # N = 10, L_p/L = 1e3, two seeds; omega up 0.9 ... 1.5, then down to 0.7 omega_c.
     r = load_study("fig1e_thermal_hysteresis").run(quick=True, out=str(tmp_path))
@@ -40,6 +41,7 @@ def test_fig1e_thermal_hysteresis_quick(tmp_path):
     assert (tmp_path / "fig1e_thermal_hysteresis.png").exists()
 
 
+@pytest.mark.slow  # one to three minutes on two cores
 def test_fig1f_transition_frequency_quick(tmp_path):
     # N = 10: four seeds at L_p/L = 10 and two at 1e3, omega raised by omega_c/100 per
     # hold of 300 steps (about four bending relaxation times).
