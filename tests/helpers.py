@@ -256,3 +256,14 @@ def whirling_rod(n_frames=7, n_bonds=8, alpha=1.0, chi=0.5, omega=2.0):
                           for t in times])  # fmt: skip
     psi = 0.05 * np.arange(n_bonds)[None, :] * (1 + times[:, None]) - omega * times[:, None]
     return times, positions, psi
+
+
+def bend_and_twist_samples(rod, ys):
+    """1 - cos(bend angle) at each interior bead and the twist strain Omega_3 there,
+    from states `ys` of shape (runs, times, state)."""
+    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
+    psi = ys[..., 3 * rod.n_beads :]
+    t = jax.vmap(jax.vmap(rs.tangents))(r)
+    u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
+    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+    return u, omega3

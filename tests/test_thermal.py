@@ -8,6 +8,7 @@ import pytest
 import rodsde as rs
 
 from .helpers import (
+    bend_and_twist_samples,
     boltzmann_bends,
     random_configuration,
     random_rod,
@@ -58,11 +59,7 @@ def test_equilibrium_bend_and_twist_statistics(getkey, solver):
     keys = jax.random.split(getkey(), 32)
     ys = _ensemble(rod, y0, n_steps, dt, keys, save_every=10, solver=solver)
     ys = ys[:, ys.shape[1] // 10 :]  # drop the first 10 % (equilibration)
-    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
-    psi = ys[..., 3 * rod.n_beads :]
-    t = jax.vmap(jax.vmap(rs.tangents))(r)
-    u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
-    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+    u, omega3 = bend_and_twist_samples(rod, ys)
 
     def check(samples, expected, bias):
         per_run = jnp.mean(samples, axis=(1, 2))
@@ -426,11 +423,7 @@ def test_equilibrium_bends_of_a_long_chain_with_lanczos_noise(getkey):
         )
     )
     ys = run(starts, keys)
-    r = ys[..., : 3 * rod.n_beads].reshape(*ys.shape[:2], rod.n_beads, 3)
-    psi = ys[..., 3 * rod.n_beads :]
-    t = jax.vmap(jax.vmap(rs.tangents))(r)
-    u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
-    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+    u, omega3 = bend_and_twist_samples(rod, ys)
 
     def check(samples, expected, bias):
         per_run = jnp.mean(samples, axis=(1, 2))
