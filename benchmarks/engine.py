@@ -114,11 +114,13 @@ def main(argv=None):
 
     pieces = {
         "mobility build (rotne_prager)": lambda y: rs.rotne_prager(positions(y)),
-        "noise G dW (noise_to_state)": lambda y: rod.noise_to_state(y, y[: rod.noise_size]),
+        "noise G dW (noise_to_state)": lambda y: rs.noise_to_state(rod, y, y[: rod.noise_size]),
         "forces and torques": lambda y: rod.forces(*rod.configuration(t0, y)),
         "rates (forces + mu_eff F)": lambda y: drift.rates(t0, y, None),
-        "Ito drift": lambda y: rod.ito_drift(y),
-        "transport twist": lambda y: rod.kinematic_twist(positions(y), 1.0001 * positions(y)),
+        "Ito drift": lambda y: rs.ito_drift(rod, y),
+        "transport twist": lambda y: rs.kinematic_twist(
+            rod.frame, positions(y), 1.0001 * positions(y)
+        ),
         "drift (rod.drift)": lambda y: rod.drift(t0, y),
         "explicit step": lambda y: rs.GeometricEulerMaruyama().step(
             terms, t0, t0 + dt, y, None, None, False

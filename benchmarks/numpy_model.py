@@ -228,7 +228,7 @@ def np_base_column_jacobian(r):
 
 
 def np_ito_drift(m: NumpyModel, r, mu):
-    """k_BT div(mu_eff) on the free coordinates (a/tau0), as in `Rod.ito_drift`."""
+    """k_BT div(mu_eff) on the free coordinates (a/tau0), as in `rodsde.ito_drift`."""
     n3 = mu.shape[0]
     c = np.arange(6)
     free = np.ones(n3)

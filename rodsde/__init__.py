@@ -55,6 +55,11 @@ from ._diagram import (
     diagram_summary as diagram_summary,
     plot_diagram as plot_diagram,
 )
+from ._diffusion import (
+    diffusion as diffusion,
+    ito_drift as ito_drift,
+    noise_to_state as noise_to_state,
+)
 from ._drive import (
     AbstractDrive as AbstractDrive,
     change_drive as change_drive,
@@ -108,6 +113,8 @@ from ._frames import (
 from ._grid import Grid as Grid
 from ._io import open_results as open_results, ResultsFile as ResultsFile
 from ._jacobian import force_jacobian as force_jacobian, stiff_jacobian as stiff_jacobian
+from ._layout import StateLayout as StateLayout
+from ._mechanics import kinematic_twist as kinematic_twist, twist_rates as twist_rates
 from ._memory import check_memory as check_memory
 from ._mobility import (
     AbstractMobility as AbstractMobility,

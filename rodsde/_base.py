@@ -18,7 +18,15 @@ from jaxtyping import Array, Float
 from ._mobility import AbstractMobility
 
 
-__all__ = ["AbstractBase", "AbstractHeldBase", "ClampedBase", "AxialBase", "FreeBase"]
+__all__ = [
+    "AbstractBase",
+    "AbstractHeldBase",
+    "ClampedBase",
+    "AxialBase",
+    "FreeBase",
+    "BASES",
+    "base_condition",
+]
 
 _BASE_BEADS = (0, 1)
 
@@ -202,3 +210,16 @@ class FreeBase(AbstractBase):
     def ito_drift(self, mobility, positions, temperature):
         # mu is divergence-free
         return jnp.zeros(positions.size, positions.dtype)
+
+
+_BASES = {base.name: base for base in (ClampedBase, AxialBase, FreeBase)}
+BASES = tuple(_BASES)
+
+
+def base_condition(base: str | AbstractBase) -> AbstractBase:
+    """The base condition named `base` (one of `BASES`), or `base` itself."""
+    if isinstance(base, AbstractBase):
+        return base
+    if base not in _BASES:
+        raise ValueError(f"base must be one of {BASES}, got {base!r}.")
+    return _BASES[base]()

@@ -6,6 +6,7 @@ import numpy as np
 import scipy.linalg as sl
 from jaxtyping import Array, Float
 
+from ._diffusion import diffusion
 from ._jacobian import stiff_jacobian
 from ._rod import Rod
 
@@ -18,7 +19,7 @@ SCHEMES = ("exact", "explicit", "implicit")
 @eqx.filter_jit
 def _linear_noise(rod: Rod, y):
     """J = `stiff_jacobian` and G G^T at `y` (t = 0)."""
-    g = rod.diffusion(0.0, y)
+    g = diffusion(rod, y)
     return stiff_jacobian(rod, 0.0, y), g @ g.T
 
 
@@ -92,7 +93,7 @@ def stationary_covariance(
 ) -> np.ndarray:
     """Stationary covariance (state, state) of the fluctuations about a fixed point `y`
     (an undriven rest state), in the linear-noise approximation dy = J dy dt + G dW,
-    J = `rodsde.stiff_jacobian`, G = `Rod.diffusion`.
+    J = `rodsde.stiff_jacobian`, G = `rodsde.diffusion`.
 
     - `exact`: the SDE itself, J P + P J^T + G G^T = 0; equal to k_BT times the inverse
       of the elastic Hessian on the mobile coordinates (fluctuation-dissipation).

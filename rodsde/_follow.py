@@ -115,7 +115,7 @@ def _radius_and_chi(rod, t, y):
 
 
 def _slides_along_x(rod: Rod) -> bool:
-    return 0 not in set(np.asarray(rod.constrained).tolist())
+    return 0 not in rod.layout.held
 
 
 def _shift_x(rod: Rod, ys, dx: float):

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._mechanics import twist_rates
 from ._rod import Rod
 
 
@@ -82,7 +83,7 @@ def stiff_jacobian(
     dforce = force_jacobian(rod, t, y, dense=dense)
     n3 = 3 * rod.n_beads
     j_r = rod.effective_mobility(r) @ dforce[:n3]
-    j_kin = jax.vmap(lambda col: rod.twist_rates(r, col.reshape(-1, 3)), 1, 1)(j_r)
+    j_kin = jax.vmap(lambda col: twist_rates(rod.frame, r, col.reshape(-1, 3)), 1, 1)(j_r)
     j_spin = (rod.rotational_mobility * dforce[n3:]).at[0].set(0.0)
     return jnp.concatenate([j_r, j_spin + j_kin], axis=0)
 

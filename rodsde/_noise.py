@@ -123,7 +123,7 @@ def lanczos_sqrt(
 
 
 class AbstractNoiseMethod(eqx.Module):
-    """How `Rod.noise_to_state` applies a square root S of mu_eff (S S^T = mu_eff) to
+    """How `rodsde.noise_to_state` applies a square root S of mu_eff (S S^T = mu_eff) to
     a standard normal vector.
 
     **Class variables:**

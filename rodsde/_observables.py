@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._energy import strains
 from ._rod import Rod
 
 
@@ -127,7 +128,7 @@ def _instantaneous(rod: Rod, ts, ys):
             energy_stretch=e.stretch,
             energy_bend=e.bend,
             energy_twist=e.twist,
-            twist_density=rod.strains(r, theta).twist,
+            twist_density=strains(r, theta, rod.frame).twist,
             extension=(r[-1, 0] - r[0, 0]) / rod.n_bonds,
         )
 

@@ -12,8 +12,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._base import BASES
 from ._memory import check_memory
-from ._rod import BASES, Rod
+from ._rod import Rod
 from ._shapes import arc, straight, twirling_state
 from ._units import ReducedParameters
 

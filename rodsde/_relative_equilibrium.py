@@ -82,8 +82,7 @@ class _Problem:
         _check_rod(rod)
         self.rod, self.parameter, self.rotating = rod, parameter, rotating
         self.sliding = rod.base == "axial"
-        n3 = 3 * rod.n_beads
-        self.idx = np.concatenate([rod.free, n3 + np.arange(1, rod.n_bonds)])
+        self.idx = rod.layout.free_state
         where = {int(k): i for i, k in enumerate(self.idx)}
         n = self.n = len(self.idx)
         # G on the free coordinates: (x, y, z) -> (0, -z, y) for every bead whose y, z

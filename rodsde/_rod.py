@@ -1,33 +1,26 @@
-"""The driven bead-chain filament: its parameters, state layout, drift and noise.
+"""The driven bead-chain filament: its parameters, and the drift and energy they give.
 
-State vector `y` (shape `(4N + 3,)`): the bead positions r (N+1, 3) flattened, then the
-co-rotating twist angles psi_k = theta_k - Theta(t) (N,), where theta_k is the angle of
-bond k's material frame from its reference normal and Theta(t) the drive phase. In these
-variables the twirling state is a fixed point and the angles stay bounded however long
-the rod spins, so step-size control on them is meaningful.
-Reduced units throughout: length a, energy k_BT, time tau0 = a^2 / (mu0 k_BT).
+The state `y` is laid out as `StateLayout` describes (positions, then co-rotating twist
+angles psi = theta - Theta(t)); its noise is in `rodsde.diffusion`. Reduced units
+throughout: length a, energy k_BT, time tau0 = a^2 / (mu0 k_BT).
 """
 
 import equinox as eqx
-import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._base import AbstractBase, AxialBase, ClampedBase, FreeBase
+from ._base import AbstractBase, base_condition
 from ._drive import AbstractDrive, ConstantDrive
-from ._energy import elastic_energy, ElasticEnergy, Strains, strains
-from ._frames import AbstractFrame, tangents, TransportFrame
-from ._mechanics import elastic_forces, kinematic_twist, twist_rates
+from ._energy import elastic_energy, ElasticEnergy
+from ._frames import AbstractFrame, TransportFrame
+from ._layout import StateLayout
+from ._mechanics import elastic_forces, twist_rates
 from ._mobility import AbstractMobility, FreeDraining, RotnePrager
 from ._noise import AbstractNoiseMethod, CholeskyNoise
 from ._units import ReducedParameters
 from ._validate import finite, integer, nonnegative, positive
 
 
-__all__ = ["Rod", "BASES"]
-
-_BASES = {base.name: base for base in (ClampedBase, AxialBase, FreeBase)}
-BASES = tuple(_BASES)
+__all__ = ["Rod"]
 
 
 class Rod(eqx.Module):
@@ -85,12 +78,8 @@ class Rod(eqx.Module):
         base: str | AbstractBase = "clamped",
         noise: AbstractNoiseMethod | None = None,
     ):
-        n_bonds = integer("n_bonds (N)", n_bonds, 2)
-        if isinstance(base, str):
-            if base not in _BASES:
-                raise ValueError(f"base must be one of {BASES}, got {base!r}.")
-            base = _BASES[base]()
-        self.n_bonds = int(n_bonds)
+        self.n_bonds = int(integer("n_bonds (N)", n_bonds, 2))
+        self.base_condition = base_condition(base)
         self.bend_modulus = positive("bend_modulus (A)", bend_modulus, shape=None)
         self.twist_modulus = positive("twist_modulus (C)", twist_modulus, shape=None)
         if stretch_modulus is None:
@@ -105,7 +94,6 @@ class Rod(eqx.Module):
         self.drive = drive
         self.mobility = RotnePrager() if mobility is None else mobility
         self.frame = TransportFrame() if frame is None else frame
-        self.base_condition = base
         self.noise = CholeskyNoise() if noise is None else noise
 
     @classmethod
@@ -131,12 +119,15 @@ class Rod(eqx.Module):
             **kwargs,
         )
 
-    # ---- state layout -------------------------------------------------------------
-
     @property
     def base(self) -> str:
         """Name of the base condition: `"clamped"`, `"axial"` or `"free"`."""
         return self.base_condition.name
+
+    @property
+    def layout(self) -> StateLayout:
+        """Where the positions and twists sit in the state `y`, and which are held."""
+        return StateLayout(self.n_bonds, self.base_condition.held)
 
     @property
     def n_beads(self) -> int:
@@ -144,35 +135,23 @@ class Rod(eqx.Module):
 
     @property
     def state_size(self) -> int:
-        return 3 * self.n_beads + self.n_bonds
-
-    @property
-    def constrained(self) -> np.ndarray:
-        """Flat indices of the fixed position coordinates."""
-        return np.asarray(self.base_condition.held, dtype=int)
-
-    @property
-    def free(self) -> np.ndarray:
-        """Flat indices of the mobile position coordinates."""
-        return np.setdiff1d(np.arange(3 * self.n_beads), self.constrained)
+        return self.layout.state_size
 
     @property
     def noise_size(self) -> int:
-        """Number of Brownian motions: one per position coordinate (those of held
-        coordinates are unused) and one per undriven twist."""
-        return 3 * self.n_beads + self.n_bonds - 1
+        """Number of Brownian motions (`StateLayout.noise_size`)."""
+        return self.layout.noise_size
 
     def unpack(
         self, y: Float[Array, " state"]
     ) -> tuple[Float[Array, "beads 3"], Float[Array, " bonds"]]:
-        """Split the state into positions (beads, 3) and co-rotating angles psi (bonds,)."""
-        k = 3 * self.n_beads
-        return y[:k].reshape(self.n_beads, 3), y[k:]
+        """Positions (beads, 3) and co-rotating angles psi (bonds,) of the state."""
+        return self.layout.unpack(y)
 
     def pack(
         self, positions: Float[Array, "beads 3"], psi: Float[Array, " bonds"]
     ) -> Float[Array, " state"]:
-        return jnp.concatenate([jnp.ravel(positions), psi])
+        return self.layout.pack(positions, psi)
 
     def configuration(
         self, t, y: Float[Array, " state"]
@@ -180,16 +159,6 @@ class Rod(eqx.Module):
         """Positions and absolute twist angles theta = psi + Theta(t) at time `t`."""
         r, psi = self.unpack(y)
         return r, psi + self.drive.phase(t)
-
-    # ---- mechanics ----------------------------------------------------------------
-
-    def normals(self, positions: Float[Array, "beads 3"]) -> Float[Array, "bonds 3"]:
-        """Reference normals n_k(r) of the twist angles."""
-        return self.frame.normals(tangents(positions))
-
-    def strains(self, positions, theta) -> Strains:
-        """Bend and twist strains at the interior beads (1/a)."""
-        return strains(positions, theta, self.frame)
 
     def energy(
         self, positions: Float[Array, "beads 3"], theta: Float[Array, " bonds"]
@@ -212,22 +181,6 @@ class Rod(eqx.Module):
         """Elastic plus external forces, and torques about the tangents."""
         force, torque = self.forces(positions, theta)
         return force.at[0, 0].add(self.external_force), torque
-
-    def twist_rates(
-        self, positions: Float[Array, "beads 3"], velocities: Float[Array, "beads 3"]
-    ) -> Float[Array, " bonds"]:
-        """-b_k . n_k': change of theta that keeps the material frames from spinning
-        when the beads move at `velocities` (rad / tau0)."""
-        return twist_rates(self.frame, positions, velocities)
-
-    def kinematic_twist(
-        self, r_old: Float[Array, "beads 3"], r_new: Float[Array, "beads 3"]
-    ) -> Float[Array, " bonds"]:
-        """Change of theta when the beads move from `r_old` to `r_new` with no spin of
-        the material frames about the tangents, by parallel transport (rad)."""
-        return kinematic_twist(self.frame, r_old, r_new)
-
-    # ---- dynamics -----------------------------------------------------------------
 
     def effective_mobility(
         self, positions: Float[Array, "beads 3"]
@@ -254,7 +207,7 @@ class Rod(eqx.Module):
         r, theta = self.configuration(t, y)
         force, torque = self.total_force(r, theta)
         v = self.velocities(r, force)
-        theta_dot = self.spin_rates(t, torque) + self.twist_rates(r, v)
+        theta_dot = self.spin_rates(t, torque) + twist_rates(self.frame, r, v)
         return self.pack(v, theta_dot - self.drive(t))
 
     def base_torque(self, t, y: Float[Array, " state"]) -> Float[Array, ""]:
@@ -263,47 +216,3 @@ class Rod(eqx.Module):
         r, theta = self.configuration(t, y)
         _, torque = self.forces(r, theta)
         return self.drive(t) / self.rotational_mobility - torque[0]
-
-    # ---- thermal pieces -----------------------------------------------------------
-
-    def noise_factor(self, positions: Float[Array, "beads 3"]) -> Float[Array, "3*beads 3*beads"]:
-        """Lower-triangular L with L L^T = mu_eff, zero rows and columns on the held
-        coordinates (the Cholesky factor of the fluctuation-dissipation covariance,
-        units mu0^(1/2))."""
-        return self.base_condition.noise_factor(self.mobility, positions)
-
-    def diffusion(self, t, y: Float[Array, " state"]) -> Float[Array, "state noise"]:
-        """Noise amplitude G with dy = ... + G dW (dW of shape `(noise_size,)`):
-        sqrt(2 k_BT) S on the positions, S the dense square root of mu_eff that `noise`
-        applies (the Cholesky factor, or mu_eff^(1/2) for `LanczosNoise`), and
-        sqrt(2 k_BT mu_r) on the undriven twists, so that
-        <dy dy^T> = 2 k_BT diag(mu_eff, mu_r) dt."""
-        r, _ = self.unpack(y)
-        n3 = 3 * self.n_beads
-        g = jnp.zeros((self.state_size, self.noise_size), y.dtype)
-        s = self.noise.factor(self.base_condition, self.mobility, r)
-        g = g.at[:n3, :n3].set(jnp.sqrt(2 * self.temperature) * s)
-        rows = n3 + np.arange(1, self.n_bonds)
-        cols = n3 + np.arange(self.n_bonds - 1)
-        return g.at[rows, cols].set(jnp.sqrt(2 * self.temperature * self.rotational_mobility))
-
-    def noise_to_state(self, y, dw: Float[Array, " noise"]) -> Float[Array, " state"]:
-        """G(y) dW without materialising G (with `LanczosNoise`, without forming any
-        dense matrix)."""
-        r, _ = self.unpack(y)
-        n3 = 3 * self.n_beads
-        dr = self.noise.increment(self.base_condition, self.mobility, r, dw[:n3])
-        dr = jnp.sqrt(2 * self.temperature) * dr
-        dth = (
-            jnp.zeros(self.n_bonds, y.dtype)
-            .at[1:]
-            .set(jnp.sqrt(2 * self.temperature * self.rotational_mobility) * dw[n3:])
-        )
-        return jnp.concatenate([dr, dth])
-
-    def ito_drift(self, y: Float[Array, " state"]) -> Float[Array, " state"]:
-        """k_BT div(mu_eff) on the free positions (a / tau0), zero elsewhere: the Ito
-        drift that makes the constrained dynamics sample the Boltzmann distribution."""
-        r, _ = self.unpack(y)
-        div = self.base_condition.ito_drift(self.mobility, r, self.temperature)
-        return jnp.zeros(self.state_size, y.dtype).at[: 3 * self.n_beads].set(div)

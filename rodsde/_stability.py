@@ -52,11 +52,6 @@ def _check(rod: Rod):
         )
 
 
-def _reduced_indices(rod: Rod) -> np.ndarray:
-    # Free positions and the undriven twists; psi_1 is fixed by the clamp.
-    return np.concatenate([rod.free, 3 * rod.n_beads + np.arange(1, rod.n_bonds)])
-
-
 def _analysis_rod(rod: Rod) -> Rod:
     # The twirling state lies on the x axis, far from the lab frame's singular +-z, and
     # the spectrum does not depend on the reference frame (a change of variables), so
@@ -93,7 +88,7 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
     rod = _analysis_rod(rod)
     y = twirling_fixed_point(rod)
     jac = jax.jacfwd(lambda z: rod.drift(0.0, z))(y)
-    idx = _reduced_indices(rod)
+    idx = rod.layout.free_state
     return jac[np.ix_(idx, idx)]
 
 
@@ -197,7 +192,7 @@ def _omega_c_jvp(primals, tangents, *, rtol):
         # reverse pass through a Jacobian is ever compiled.
         r = _analysis_rod(_with_omega(r, omega))
         y = twirling_fixed_point(r)
-        idx = _reduced_indices(r)
+        idx = r.layout.free_state
 
         def drift(z):
             return r.drift(0.0, y.at[idx].set(z))[idx]

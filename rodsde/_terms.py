@@ -11,7 +11,9 @@ import abc
 import diffrax as dfx
 from jaxtyping import Array, Float
 
+from ._diffusion import diffusion, ito_drift, noise_to_state
 from ._jacobian import stiff_jacobian
+from ._mechanics import kinematic_twist
 from ._rod import Rod
 
 
@@ -57,7 +59,7 @@ class RodDrift(AbstractRodDrift):
     rod: Rod
 
     def vf(self, t, y, args):
-        return self.rod.drift(t, y) + self.rod.ito_drift(y)
+        return self.rod.drift(t, y) + ito_drift(self.rod, y)
 
     def contr(self, t0, t1, **kwargs):
         return t1 - t0
@@ -72,7 +74,7 @@ class RodDrift(AbstractRodDrift):
         return rod.pack(rod.velocities(r, force), rod.spin_rates(t, torque))
 
     def ito_drift(self, t, y, args):
-        return self.rod.ito_drift(y)
+        return ito_drift(self.rod, y)
 
     def advance(self, t0, t1, y0, dy):
         rod = self.rod
@@ -82,7 +84,7 @@ class RodDrift(AbstractRodDrift):
         dphase = rod.drive.phase(t1) - rod.drive.phase(t0)
         # The driven bond turns by exactly the drive angle; psi = theta - Theta(t).
         spin = spin.at[0].set(dphase)
-        return rod.pack(r1, psi0 + (spin + rod.kinematic_twist(r0, r1) - dphase))
+        return rod.pack(r1, psi0 + (spin + kinematic_twist(rod.frame, r0, r1) - dphase))
 
     def stiff_jacobian(self, t, y, args, dense):
         return stiff_jacobian(self.rod, t, y, dense=dense)
@@ -90,13 +92,13 @@ class RodDrift(AbstractRodDrift):
 
 class RodNoise(dfx.AbstractTerm):
     """The noise of `rod` driven by `path`, a Brownian motion of shape
-    `(rod.noise_size,)`: G(y) dW with G = `rod.diffusion(t, y)`."""
+    `(rod.noise_size,)`: G(y) dW with G = `rodsde.diffusion(rod, y)`."""
 
     rod: Rod
     path: dfx.AbstractBrownianPath
 
     def vf(self, t, y, args):
-        return self.rod.diffusion(t, y)
+        return diffusion(self.rod, y)
 
     def contr(self, t0, t1, **kwargs):
         return self.path.evaluate(t0, t1, **kwargs)
@@ -106,7 +108,7 @@ class RodNoise(dfx.AbstractTerm):
 
     def vf_prod(self, t, y, args, control):
         # G dW without materialising G
-        return self.rod.noise_to_state(y, control)
+        return noise_to_state(self.rod, y, control)
 
 
 class StepTimeDrift(AbstractRodDrift):

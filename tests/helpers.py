@@ -96,13 +96,18 @@ def rotation(axis, angle):
     return jnp.asarray(np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k)
 
 
+def normals(rod, r):
+    """The reference normals of `rod`'s twist angles at positions `r` (bonds, 3)."""
+    return rod.frame.normals(rs.tangents(r))
+
+
 def reexpress(rod_from, rod_to, r, theta, r_new=None):
     """Angles in `rod_to`'s reference frame for the material frames that `theta`
     describes in `rod_from`'s frame (optionally after moving the beads to `r_new`
     rigidly, i.e. with frames carried by the same rotation, see `rotate`)."""
     t = rs.tangents(r)
-    d1, _ = rs.material_frames(t, rod_from.normals(r), theta)
-    n_to = rod_to.normals(r)
+    d1, _ = rs.material_frames(t, normals(rod_from, r), theta)
+    n_to = normals(rod_to, r)
     b_to = jnp.cross(t, n_to)
     new = jnp.arctan2(jnp.sum(d1 * b_to, -1), jnp.sum(d1 * n_to, -1))
     return same_branch(theta, new)
@@ -117,11 +122,11 @@ def same_branch(theta, new):
 def rotate(rod, r, theta, q):
     """Rigidly rotate positions and material frames by `q`; return (r', theta')."""
     t = rs.tangents(r)
-    d1, _ = rs.material_frames(t, rod.normals(r), theta)
+    d1, _ = rs.material_frames(t, normals(rod, r), theta)
     r2 = r @ q.T
     d1r = d1 @ q.T
     t2 = rs.tangents(r2)
-    n2 = rod.normals(r2)
+    n2 = normals(rod, r2)
     b2 = jnp.cross(t2, n2)
     theta2 = jnp.arctan2(jnp.sum(d1r * b2, -1), jnp.sum(d1r * n2, -1))
     return r2, same_branch(theta, theta2)
@@ -265,5 +270,5 @@ def bend_and_twist_samples(rod, ys):
     psi = ys[..., 3 * rod.n_beads :]
     t = jax.vmap(jax.vmap(rs.tangents))(r)
     u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
-    omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
+    omega3 = jax.vmap(jax.vmap(lambda r, th: rs.strains(r, th, rod.frame).twist))(r, psi)
     return u, omega3

@@ -20,7 +20,7 @@ def test_held_coordinates_and_names():
         rod = random_rod(5, base=base.name)
         assert rod.base == base.name
         assert type(rod.base_condition) is type(base)
-        np.testing.assert_array_equal(rod.constrained, base.held)
+        assert rod.layout.held == base.held
     # a base condition is taken as it is, too
     assert random_rod(5, base=rs.AxialBase()).base == "axial"
 

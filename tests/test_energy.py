@@ -60,7 +60,7 @@ def test_intrinsic_ground_states():
     # the curvature binormal kb = z^ kappa has components (kb.d1, kb.d2) = (0, kappa).
     rod = random_rod(n, intrinsic_strain=(0.0, kappa, 0.0))
     r, psi = rod.unpack(rs.arc(rod, alpha))
-    s = rod.strains(r, psi)
+    s = rs.strains(r, psi, rod.frame)
     np.testing.assert_allclose(s.bend[..., 1], kappa, rtol=1e-12)
     np.testing.assert_allclose(s.bend[..., 0], 0.0, atol=1e-14)
     assert float(rod.energy(r, psi).total) < 1e-20

@@ -13,7 +13,7 @@ def _chain(n_bonds=8, bend=80.0, twist=160.0, hydro=True):
 
 @eqx.filter_jit
 def _linearisation(rod, y):
-    return rod.diffusion(0.0, y), rs.force_jacobian(rod, 0.0, y)
+    return rs.diffusion(rod, y), rs.force_jacobian(rod, 0.0, y)
 
 
 def _blocks(rod, y):

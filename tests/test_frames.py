@@ -6,7 +6,7 @@ import pytest
 import rodsde as rs
 from rodsde._frames import signed_angle
 
-from .helpers import random_configuration, random_rod, reexpress, rotate, rotation
+from .helpers import normals, random_configuration, random_rod, reexpress, rotate, rotation
 
 
 def test_parallel_transport_is_minimal_rotation(getkey):
@@ -75,8 +75,8 @@ def test_lab_and_transport_frames_agree(getkey):
     np.testing.assert_allclose(dl[: 3 * 8], dt_[: 3 * 8], rtol=1e-9, atol=1e-9)
     # The material spin about each tangent, theta' + b . n', is frame independent.
     v = rod_t.unpack(dt_)[0]
-    spin_t = rod_t.unpack(dt_)[1] - rod_t.twist_rates(r, v)
-    spin_l = rod_l.unpack(dl)[1] - rod_l.twist_rates(r, v)
+    spin_t = rod_t.unpack(dt_)[1] - rs.twist_rates(rod_t.frame, r, v)
+    spin_l = rod_l.unpack(dl)[1] - rs.twist_rates(rod_l.frame, r, v)
     np.testing.assert_allclose(spin_l, spin_t, rtol=1e-9, atol=1e-9)
 
 
@@ -85,8 +85,8 @@ def test_twist_rates_match_autodiff(getkey, frame):
     rod = random_rod(9, frame=frame, base="free")
     r, _ = random_configuration(rod, getkey())
     v = jax.random.normal(getkey(), r.shape)
-    fast = rod.twist_rates(r, v)
-    n, n_dot = jax.jvp(rod.normals, (r,), (v,))
+    fast = rs.twist_rates(rod.frame, r, v)
+    n, n_dot = jax.jvp(lambda x: normals(rod, x), (r,), (v,))
     reference = -jnp.sum(jnp.cross(rs.tangents(r), n) * n_dot, -1)
     np.testing.assert_allclose(fast, reference, rtol=1e-10, atol=1e-12)
 

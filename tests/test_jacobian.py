@@ -45,6 +45,6 @@ def test_held_coordinates_and_driven_twist_have_zero_rows(getkey):
     rod = random_rod(n_bonds=8)
     r, theta = random_configuration(rod, getkey())
     jac = eqx.filter_jit(rs.stiff_jacobian)(rod, 0.0, rod.pack(r, theta))
-    held = np.r_[rod.constrained, 3 * rod.n_beads]
+    held = np.r_[rod.layout.held, 3 * rod.n_beads]
     assert float(jnp.max(jnp.abs(jac[held]))) == 0.0
     assert eqx.tree_equal(jac.shape, (rod.state_size, rod.state_size))

@@ -63,7 +63,7 @@ def test_lanczos_sqrt_is_exact_on_an_invariant_space_and_for_zero(getkey):
     z = jax.random.normal(getkey(), (3 * rod.n_beads,))
     noise = rs.LanczosNoise(1e-6, 20)
     x, iterations, change = noise.sqrt_product(rod.base_condition, rod.mobility, r, z)
-    free = rod.free
+    free = rod.layout.free
     np.testing.assert_allclose(x[free], z[free], rtol=1e-12)
     assert int(iterations) == 1 and float(change) == 0.0
     x, iterations, _ = rs.lanczos_sqrt(lambda v: 2 * v, jnp.zeros(4), 1e-6, 10)
@@ -117,13 +117,13 @@ def test_rod_noise_method_and_its_diffusion(getkey):
     assert lanczos.noise.settings() == dict(method="lanczos", tolerance=1e-8, max_iterations=50)
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta)
-    g = lanczos.diffusion(0.0, y)
+    g = rs.diffusion(lanczos, y)
     n3 = 3 * rod.n_beads
     meff = rod.effective_mobility(r)
     np.testing.assert_allclose((g @ g.T)[:n3, :n3], 2 * 2.0 * meff, atol=1e-10)
     # G dW and the matrix-free increment agree to the tolerance
     dw = jax.random.normal(getkey(), (rod.noise_size,))
-    np.testing.assert_allclose(lanczos.noise_to_state(y, dw), g @ dw, atol=1e-7)
+    np.testing.assert_allclose(rs.noise_to_state(lanczos, y, dw), g @ dw, atol=1e-7)
 
 
 @pytest.mark.parametrize("shape", ["random", "folded"])
@@ -169,7 +169,7 @@ def test_lanczos_centre_of_mass_diffusion_is_kirkwood(getkey, n_bonds):
     kirkwood = np.array([mu[a::3, a::3].sum() for a in range(3)]) / m**2
     n = 4000
     dws = jax.random.normal(getkey(), (n, rod.noise_size))
-    step = eqx.filter_jit(jax.vmap(lambda dw: rod.noise_to_state(y0, dw)))
+    step = eqx.filter_jit(jax.vmap(lambda dw: rs.noise_to_state(rod, y0, dw)))
     dr = np.asarray(step(dws))[:, : 3 * m].reshape(n, m, 3)
     com = dr.mean(axis=1)  # in units of sqrt(2 k_BT dt) = 1
     var = np.mean(com**2, axis=0) / 2  # <dR_a^2> / (2 dt)

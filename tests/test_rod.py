@@ -21,7 +21,7 @@ def test_forces_match_finite_differences(getkey, frame):
 
     def energy(s):
         r2 = r + s * dr
-        return rod.energy(r2, theta + rod.kinematic_twist(r, r2)).total
+        return rod.energy(r2, theta + rs.kinematic_twist(rod.frame, r, r2)).total
 
     fd = (energy(h) - energy(-h)) / (2 * h)
     assert float(fd) == pytest.approx(-float(jnp.sum(force * dr)), rel=1e-6)
@@ -37,7 +37,10 @@ def test_kinematic_twist_matches_drift_rates(getkey):
     v = jax.random.normal(getkey(), r.shape)
     h = 1e-6
     np.testing.assert_allclose(
-        rod.kinematic_twist(r, r + h * v) / h, rod.twist_rates(r, v), rtol=1e-4, atol=1e-6
+        rs.kinematic_twist(rod.frame, r, r + h * v) / h,
+        rs.twist_rates(rod.frame, r, v),
+        rtol=1e-4,
+        atol=1e-6,
     )
 
 
@@ -56,7 +59,7 @@ def test_twirling_steady_state(hydro):
     r, theta = rod.configuration(0.0, y)
     s = jnp.arange(1, 20, dtype=float)  # arclength of the interior beads
     expected = params.omega * (s - 20) / (3.0 * params.twist_modulus)
-    np.testing.assert_allclose(rod.strains(r, theta).twist, expected, rtol=1e-12)
+    np.testing.assert_allclose(rs.strains(r, theta, rod.frame).twist, expected, rtol=1e-12)
 
 
 @pytest.mark.slow  # about a minute on two cores
@@ -76,10 +79,10 @@ def test_clamp_holds(getkey, base):
     dy = rod.drift(0.3, rod.pack(r, theta))
     v, _ = rod.unpack(dy)
     held = np.zeros(3 * 7, bool)
-    held[rod.constrained] = True
+    held[list(rod.layout.held)] = True
     np.testing.assert_array_equal(np.asarray(v).ravel()[held], 0.0)
     assert bool(jnp.all(jnp.abs(v.ravel()[~held]) > 0))
-    g = rod.diffusion(0.0, rod.pack(r, theta))
+    g = rs.diffusion(rod, rod.pack(r, theta))
     np.testing.assert_array_equal(np.asarray(g)[np.flatnonzero(held)], 0.0)
 
 
@@ -88,12 +91,12 @@ def test_effective_mobility_is_schur_complement(getkey, base):
     # mu_eff on the free coordinates equals ((mu^-1)_ff)^-1, positive definite.
     rod = random_rod(6, base=base)
     r, _ = random_configuration(rod, getkey())
-    f = rod.free
+    f = rod.layout.free
     meff = rod.effective_mobility(r)[np.ix_(f, f)]
     inv = jnp.linalg.inv(rs.rotne_prager(r))[np.ix_(f, f)]
     np.testing.assert_allclose(meff, jnp.linalg.inv(inv), rtol=1e-10, atol=1e-12)
     assert float(jnp.min(jnp.linalg.eigvalsh(meff))) > 0
-    chol = rod.noise_factor(r)[np.ix_(f, f)]
+    chol = rod.base_condition.noise_factor(rod.mobility, r)[np.ix_(f, f)]
     np.testing.assert_allclose(chol @ chol.T, meff, atol=1e-12)
 
 
@@ -101,10 +104,10 @@ def test_effective_mobility_is_schur_complement(getkey, base):
 def test_ito_drift_is_divergence_of_mobility(getkey, base):
     rod = random_rod(6, base=base, temperature=1.0)
     r, theta = random_configuration(rod, getkey())
-    ito = rod.ito_drift(rod.pack(r, theta))[: 3 * 7]
+    ito = rs.ito_drift(rod, rod.pack(r, theta))[: 3 * 7]
     jac = jax.jacfwd(lambda x: rod.effective_mobility(x.reshape(-1, 3)))(r.ravel())
     free = np.zeros(21)
-    free[rod.free] = 1.0
+    free[rod.layout.free] = 1.0
     np.testing.assert_allclose(ito, jnp.einsum("ijj,j->i", jac, free) * free, atol=1e-13)
 
 
@@ -152,7 +155,7 @@ def test_ito_drift_dense_mobility(getkey, base):
     generic = random_rod(5, base=base, temperature=1.0, mobility=_DenseRotnePrager())
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta)
-    ito = eqx.filter_jit(lambda m, y: m.ito_drift(y))
+    ito = eqx.filter_jit(lambda m, y: rs.ito_drift(m, y))
     drift = eqx.filter_jit(lambda m, y: m.drift(0.0, y))
     np.testing.assert_allclose(ito(generic, y), ito(rod, y), atol=1e-14)
     np.testing.assert_allclose(drift(generic, y), drift(rod, y), rtol=1e-12, atol=1e-12)

@@ -218,7 +218,7 @@ def test_noiseless_step_follows_the_drift(getkey, solver):
     y0 = rod.pack(r, theta)
     rate = np.asarray(rod.drift(0.0, y0))
     n3 = 3 * rod.n_beads
-    geometric = np.asarray(rod.twist_rates(r, rod.unpack(jnp.asarray(rate))[0]))
+    geometric = np.asarray(rs.twist_rates(rod.frame, r, rod.unpack(jnp.asarray(rate))[0]))
     assert np.max(np.abs(geometric)) > 0.1 * np.max(np.abs(rate[n3:]))
     # dt well inside the explicit stability limit, so the stiffest mode's lambda dt is
     # small and the O(dt^2) remainder is dominated by its leading term

@@ -23,7 +23,7 @@ def test_spectrum_does_not_depend_on_reference_frame():
     # change of variables between them is smooth, so the spectra coincide.
     rod, _ = _rod(6, omega_ratio=1.1)
     jac_lab = rs.stability_jacobian(rod)  # computed in the lab frame
-    idx = np.concatenate([rod.free, 3 * rod.n_beads + np.arange(1, rod.n_bonds)])
+    idx = rod.layout.free_state
     y = rs.twirling_fixed_point(rod)
     jac_tr = jax.jit(jax.jacfwd(lambda z: rod.drift(0.0, z)))(y)[np.ix_(idx, idx)]
     ev_lab = np.sort_complex(np.linalg.eigvals(np.asarray(jac_lab)))

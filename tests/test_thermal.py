@@ -10,6 +10,7 @@ import rodsde as rs
 from .helpers import (
     bend_and_twist_samples,
     boltzmann_bends,
+    normals,
     random_configuration,
     random_rod,
     schur_mobility,
@@ -124,7 +125,7 @@ def _chain_observables(rod, ys):
         end_tilt=1 - t[..., -1, 0],
         bond=jnp.linalg.norm(jnp.diff(r[..., 1:, :], axis=-2), axis=-1),
         bend=1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1),
-        twist=jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi),
+        twist=jax.vmap(jax.vmap(lambda r, th: rs.strains(r, th, rod.frame).twist))(r, psi),
     )
 
 
@@ -259,7 +260,7 @@ def test_step_noise_has_the_schur_complement_covariance(getkey, base):
     free, schur, plain = schur_mobility(r, base)
     held = np.setdiff1d(np.arange(3 * rod.n_beads), free)
     # exactly, the noise factor: L L^T = Schur complement, L zero on held coordinates
-    chol = np.asarray(rod.noise_factor(r))
+    chol = np.asarray(rod.base_condition.noise_factor(rod.mobility, r))
     np.testing.assert_allclose((chol @ chol.T)[np.ix_(free, free)], schur, atol=1e-12)
     np.testing.assert_array_equal(chol[held], 0.0)
     # statistically, from the increments the solver takes
@@ -291,8 +292,8 @@ def test_thermal_run_through_z_axis_stays_finite(getkey):
     lab = eqx.tree_at(lambda m: m.frame, rod, rs.LabFrame())
     r0 = rod.unpack(y0)[0]
     # there the lab frame's normals are ill-defined (their derivative blows up) ...
-    assert float(jnp.max(jnp.abs(jax.jacfwd(lab.normals)(r0)))) > 1e8
-    assert float(jnp.max(jnp.abs(jax.jacfwd(rod.normals)(r0)))) < 10
+    assert float(jnp.max(jnp.abs(jax.jacfwd(lambda r: normals(lab, r))(r0)))) > 1e8
+    assert float(jnp.max(jnp.abs(jax.jacfwd(lambda r: normals(rod, r))(r0)))) < 10
     dt = 0.3 * rs.max_stable_step(rod, y0)
     sol = rs.solve_thermal(
         rod, y0, jnp.asarray(0.0), 3000, jnp.asarray(dt), getkey(), save_every=100
