@@ -39,6 +39,7 @@ from ._branch_parameters import (
     TwistRatio as TwistRatio,
 )
 from ._brownian import StepBrownianPath as StepBrownianPath
+from ._compilation_cache import compilation_cache_dir as compilation_cache_dir
 from ._continuation import (
     BifurcationPoint as BifurcationPoint,
     Branch as Branch,

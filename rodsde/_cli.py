@@ -309,13 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = sub.add_parser(
         "sweep",
-        help="run a sweep described by a TOML spec, on Dask, into a resumable store",
-        description="Run every point of the sweep in SPEC (a TOML file: a grid of run "
+        help="run a sweep described by a TOML or YAML spec, on Dask, into a resumable store",
+        description="Run every point of the sweep in SPEC (a TOML or YAML file: a grid of run "
         "parameters and a protocol; see the docs, 'Running at scale') on a Dask cluster, "
         "writing each point to a zarr store as it finishes. Running it again continues "
-        "an interrupted sweep and skips the finished points.",
+        "an interrupted sweep and skips the finished points; a store another sweep is "
+        "writing is refused.",
     )
-    sweep.add_argument("spec", metavar="SPEC", help="the sweep's TOML spec file")
+    sweep.add_argument("spec", metavar="SPEC", help="the sweep's spec file (.toml, .yaml or .yml)")
     sweep.add_argument(
         "--store",
         default=None,
@@ -457,40 +458,12 @@ def _branch(args) -> int:
     return 0
 
 
-def _host_tag() -> str:
-    """A short name for this machine's instruction set. XLA:CPU compiles for the host's
-    CPU features, and a cached program loaded on a CPU without them can die with
-    SIGILL, so machines that share a home directory must not share a cache."""
-    import hashlib
-    import platform
-
-    features = platform.machine() + platform.processor()
-    try:
-        with open("/proc/cpuinfo") as f:
-            flags = next((line for line in f if line.startswith(("flags", "Features"))), "")
-        features += " ".join(sorted(flags.split(":", 1)[-1].split()))
-    except OSError:
-        pass
-    return hashlib.sha256(features.encode()).hexdigest()[:12]
-
-
-def _compilation_cache_dir() -> str:
-    """The persistent compilation cache: $RODSDE_COMPILATION_CACHE as it is, else a
-    folder per instruction set under ~/.cache/rodsde/jax."""
-    if os.environ.get("RODSDE_COMPILATION_CACHE"):
-        return os.environ["RODSDE_COMPILATION_CACHE"]
-    return os.path.join(os.path.expanduser("~"), ".cache", "rodsde", "jax", _host_tag())
-
-
 def _enable_compilation_cache():
     # Repeated commands reuse compiled code (e.g. the stability Jacobian).
-    import jax
+    from ._compilation_cache import compilation_cache_dir, enable
 
-    cache = _compilation_cache_dir()
     try:
-        os.makedirs(cache, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        enable(compilation_cache_dir(), min_compile_time_secs=1.0)
     except (OSError, AttributeError):
         pass
 
@@ -605,7 +578,8 @@ def _without_loader_noise():
     another machine ("... could lead to execution errors such as SIGILL"), because it
     counts two LLVM tuning preferences (+prefer-no-gather, +prefer-no-scatter) as CPU
     features the host lacks (openxla/xla#44565). The cache is keyed on this machine's
-    instruction set (`_host_tag`), so the message is noise; every other line passes."""
+    instruction set (`rodsde.compilation_cache_dir`), so the message is noise; every
+    other line passes."""
     try:
         sys.stderr.flush()
         saved = os.dup(2)
@@ -668,7 +642,7 @@ def _sweep(args) -> int:
         retry_failed=args.retry_failed,
         progress=progress,
         connect_timeout=args.connect_timeout,
-        compilation_cache=_compilation_cache_dir(),
+        compilation_cache=True,  # each worker's rodsde.compilation_cache_dir()
     )
     done, failed = int((ds["status"] == 1).sum()), int((ds["status"] == 2).sum())
     if not args.quiet:

@@ -69,8 +69,10 @@ def execution(args: argparse.Namespace) -> Execution:
 def sweep(spec, out: str, name: str, quick: bool, how: Execution | None = None, **kwargs):
     """Run `spec` (a `rodsde.SweepSpec`) as `how` says into the store `<name>.zarr` in
     `how.store` or `out` and return the dataset (`rodsde.run_sweep`); the quick version
-    runs on one worker thread unless `how` names workers or a scheduler. Points that
-    failed are computed again; one that fails again raises, naming its error."""
+    runs on one worker thread unless `how` names workers or a scheduler. Worker
+    processes keep their compiled programs in `rodsde.compilation_cache_dir()`, as the
+    `rodsde` commands do. Points that failed are computed again; one that fails again
+    raises, naming its error."""
     how = how or Execution()
     local = how.workers is None and how.scheduler is None
     threads = how.threads or (quick and local)
@@ -83,7 +85,7 @@ def sweep(spec, out: str, name: str, quick: bool, how: Execution | None = None, 
         scheduler=how.scheduler,
         retry_failed=True,
         processes=not threads,
-        compilation_cache=os.environ.get("RODSDE_COMPILATION_CACHE"),
+        compilation_cache=True,  # each worker's rs.compilation_cache_dir()
         progress=_progress,
         **kwargs,
     )
