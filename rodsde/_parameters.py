@@ -16,6 +16,7 @@ from ._memory import check_memory
 from ._rod import BASES, Rod
 from ._shapes import arc, straight, twirling_state
 from ._units import ReducedParameters
+from ._validate import is_integer, is_number
 
 
 __all__ = ["RunParameters", "SHAPES", "MOBILITIES"]
@@ -93,27 +94,11 @@ class RunParameters:
 
 
 def _integer(minimum):
-    def ok(value):
-        return (
-            not isinstance(value, bool)
-            and isinstance(value, int | float)
-            and float(value).is_integer()
-            and value >= minimum
-        )
-
-    return ok, f"an integer >= {minimum}"
+    return (lambda value: is_integer(value, minimum)), f"an integer >= {minimum}"
 
 
 def _number(test, allowed):
-    def ok(value):
-        return (
-            not isinstance(value, bool)
-            and isinstance(value, int | float)
-            and math.isfinite(value)
-            and test(value)
-        )
-
-    return ok, allowed
+    return (lambda value: is_number(value) and test(value)), allowed
 
 
 def _choice(choices):

@@ -2,8 +2,13 @@
 
 Each check names the parameter and the allowed range. A concrete value is checked at
 once and refused with a `ValueError`; a traced one (under `jit` or `vmap`) carries an
-`equinox.error_if`, so the check still holds when the program runs.
+`equinox.error_if`, so the check still holds when the program runs. `is_number` and
+`is_integer` are the host-side tests beneath them, for values that never reach JAX
+(the run parameters of a sweep, spec-file entries).
 """
+
+import math
+from numbers import Real
 
 import equinox as eqx
 import jax
@@ -12,7 +17,19 @@ import numpy as np
 from jaxtyping import Array
 
 
-__all__ = ["positive", "nonnegative", "finite", "integer"]
+__all__ = ["positive", "nonnegative", "finite", "integer", "is_number", "is_integer"]
+
+
+def is_number(value) -> bool:
+    """Whether `value` is one finite real number: a Python or NumPy scalar, not a bool."""
+    return (
+        isinstance(value, Real) and not isinstance(value, bool | np.bool_) and math.isfinite(value)
+    )
+
+
+def is_integer(value, minimum: int) -> bool:
+    """Whether `value` is a whole number >= `minimum` (`is_number`; 3.0 counts)."""
+    return is_number(value) and float(value).is_integer() and bool(value >= minimum)
 
 
 def _checked(name: str, value, shape, bad, allowed: str) -> Array:
@@ -45,8 +62,6 @@ def finite(name: str, value, shape=()) -> Array:
 def integer(name: str, value, minimum: int) -> int:
     """`value` as a Python int, refused unless an integer >= `minimum` (never traced:
     integers here are sizes and counts)."""
-    if isinstance(value, bool) or not np.isscalar(value) or int(value) != value:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
-    if value < minimum:
+    if not is_integer(value, minimum):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
     return int(value)
