@@ -7,7 +7,7 @@ files. zarr writes each chunk file to a temporary name and renames it, and a poi
 killed at any moment leaves each point either complete with `status` set, or with
 `status` 0, to be computed again. The store itself is made in a temporary directory and
 renamed into place, so a store either exists whole or not at all. Only one process (the
-sweep's client) writes.
+sweep's client) writes, and it holds the store's lock (`SweepStore.lock`) while it does.
 
 Beside the outputs each point has `error` (the message of a failed point), `provenance`
 (JSON: versions, git commit, date, host and worker that computed it), `wall_s` (its run
@@ -15,10 +15,15 @@ time on the worker) and `compile_s` (the XLA compilation inside that time). The 
 spec and its hash are global attributes; a store is only continued by the same spec.
 """
 
+import contextlib
+import datetime
+import errno
 import json
 import os
 import shutil
 import socket
+import warnings
+from collections.abc import Iterator
 
 import numpy as np
 import xarray as xr
@@ -104,6 +109,21 @@ class SweepStore:
         self._group = zarr.open_group(self.path, mode="r+")
         self._arrays = {}
 
+    @staticmethod
+    def lock(path: str | os.PathLike) -> contextlib.AbstractContextManager[None]:
+        """Hold the store at `path` for writing, as a context manager.
+
+        The lock is the file `<path>.lock` beside the store, locked with `flock` and
+        removed on release; it holds this process's pid, host and start time. While
+        another process holds it, a second one is refused with a `RuntimeError` naming
+        the store and that holder. The operating system drops the lock of a process
+        that ends in any way (a crash, `SIGKILL`), so a lock left by a killed sweep does
+        not block the next one: its file is taken over. (Across machines, the file
+        system must support `flock`, as NFSv4 and Lustre do; where it cannot lock, a
+        warning says so and the store is written without a lock.)
+        """
+        return _locked(os.fspath(path))
+
     @classmethod
     def check(cls, path: str | os.PathLike, spec) -> bool:
         """Whether a store for `spec` exists at `path` (`False`: nothing there yet).
@@ -168,6 +188,57 @@ class SweepStore:
         self._array("wall_s")[index] = meta.get("wall_s", np.nan)
         self._array("compile_s")[index] = meta.get("compile_s", np.nan)
         self._array("status")[index] = status
+
+
+def _holder(fd: int) -> str:
+    try:
+        record = json.loads(os.pread(fd, 4096, 0).decode())
+        return f"pid {record['pid']} on {record['host']}, since {record['since']}"
+    except (OSError, ValueError, KeyError, TypeError):  # not written yet
+        return "a process that is starting"
+
+
+@contextlib.contextmanager
+def _locked(path: str) -> Iterator[None]:
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    name = f"{os.path.normpath(path)}.lock"
+    while True:
+        fd = os.open(name, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            holder = _holder(fd)
+            os.close(fd)
+            if err.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise RuntimeError(
+                    f"{path} is being written by another sweep ({holder}); wait for it to "
+                    f"end, or give another --store."
+                ) from None
+            warnings.warn(f"cannot lock {name} ({err.strerror}); writing {path} unlocked.")
+            yield
+            return
+        # The previous holder removes the file on release: if it did so after this
+        # process opened it, the lock is on a file nobody else will find. Try again.
+        try:
+            if os.stat(name).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        since = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+        record = dict(pid=os.getpid(), host=socket.gethostname(), since=since)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(record).encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(name)  # while still locked, so no one takes a file about to go
+        os.close(fd)  # releases the lock
 
 
 def _attributes(path: str) -> dict:

@@ -8,7 +8,9 @@ long-lived processes: each compiles a program once per array shape (N, base, mob
 and reuses it for every later point it gets, since every physical parameter is an array
 in the compiled program. A point that raises is recorded with its error; a worker that
 dies has its points sent to another (Dask retries them); a sweep that is killed is
-continued by running it again, which skips the finished points.
+continued by running it again, which skips the finished points. While it runs, the
+client holds the store's lock (`rodsde.SweepStore.lock`): a second sweep into the same
+store is refused.
 """
 
 import contextlib
@@ -19,6 +21,7 @@ import json
 import logging
 import math
 import os
+import re
 import time
 import tomllib
 import types
@@ -28,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 import xarray as xr
 
+from ._compilation_cache import compilation_cache_dir, enable as enable_cache
 from ._grid import Grid
 from ._protocol import AbstractProtocol, Ladder, RunToStop, ThermalHold
 from ._protocol_growth import GrowthRun
@@ -112,10 +116,14 @@ class SweepSpec:
     def from_dict(cls, data: dict) -> "SweepSpec":
         """A spec from the contents of a spec file (see `load_spec`)."""
         data = dict(data)
-        known = {"name", "batch", "parameters", "axes", "points", "protocol"}
+        known = ("name", "batch", "parameters", "axes", "points", "protocol")
         for key in data:
             if key not in known:
                 raise ValueError(f"unknown entry {key!r} in the spec; known: {', '.join(known)}.")
+        for key in ("parameters", "axes", "points", "protocol"):
+            if not isinstance(data.get(key, {}), dict):
+                kind = type(data[key]).__name__
+                raise ValueError(f"[{key}] must be a table of name = value entries, got a {kind}.")
         protocol = dict(data.get("protocol", {}))
         kind = protocol.pop("kind", None)
         if kind not in PROTOCOLS:
@@ -156,13 +164,78 @@ def _expand(name, values):
     return values
 
 
+SPEC_SUFFIXES = (".toml", ".yaml", ".yml")
+
+
+def _yaml_loader():
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        """YAML as a spec file needs it: a repeated key is an error (as in TOML), and
+        `1e-5` is a number (PyYAML follows YAML 1.1, where a float needs a dot)."""
+
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):
+                seen = set()
+                for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue
+                    key = self.construct_object(key_node, deep=True)
+                    if key in seen:
+                        raise yaml.constructor.ConstructorError(
+                            None, None, f"duplicate key {key!r}", key_node.start_mark
+                        )
+                    seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+.0123456789"),
+    )
+    return Loader
+
+
+def _read_yaml(f, path: str) -> dict:
+    import yaml
+
+    try:
+        data = yaml.load(f, Loader=_yaml_loader())
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f" (at line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = err.problem or err.context or "syntax error"
+        if err.problem and err.context and err.context_mark:  # where the construct began
+            where += f", {err.context} from line {err.context_mark.line + 1}"
+        raise ValueError(f"{path} is not valid YAML: {problem}{where}.") from None
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path} is not valid YAML: {' '.join(str(err).split())}.") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"{path}: a spec is a mapping of entries (name, parameters, axes, points, "
+            f"protocol), got a {type(data).__name__}."
+        )
+    return data
+
+
 def load_spec(path: str | os.PathLike) -> SweepSpec:
-    """Read a sweep spec from a TOML file (the format is in the docs, "Running at
-    scale"); a problem in it raises a `ValueError` that names it."""
+    """Read a sweep spec from a TOML (`.toml`) or YAML (`.yaml`, `.yml`) file, both of one
+    schema (the format is in the docs, "Running at scale"); a problem in it raises a
+    `ValueError` that names it."""
     path = os.fspath(path)
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix not in SPEC_SUFFIXES:
+        raise ValueError(
+            f"{path}: a spec is a {', '.join(SPEC_SUFFIXES)} file, got the suffix {suffix!r}."
+        )
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            if suffix == ".toml":
+                data = tomllib.load(f)
+            else:
+                data = _read_yaml(f, path)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path} is not valid TOML: {err}.") from None
     except OSError as err:
@@ -203,16 +276,16 @@ def _on_compile(event, duration, **kwargs):
         _WORKER["compile_s"] += duration
 
 
-def _record(cache: str | None) -> dict:
+def _record(cache: str | bool | None) -> dict:
     if "provenance" not in _WORKER:
         import jax
 
         _WORKER["provenance"], _WORKER["compile_s"] = provenance(), 0.0
         jax.monitoring.register_event_duration_secs_listener(_on_compile)
-        if cache is not None:
-            os.makedirs(cache, exist_ok=True)
-            jax.config.update("jax_compilation_cache_dir", cache)
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        if cache is True:
+            cache = compilation_cache_dir()  # this worker's, on this worker's machine
+        if cache:
+            enable_cache(cache, min_compile_time_secs=0.0)
     record = dict(_WORKER["provenance"], pid=os.getpid())
     record["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     with contextlib.suppress(ImportError, ValueError):
@@ -226,11 +299,14 @@ def _error(err: BaseException) -> str:
     return f"{type(err).__name__}: {err}"
 
 
-def compute(protocol: AbstractProtocol, points: list, cache: str | None = None) -> list[tuple]:
+def compute(
+    protocol: AbstractProtocol, points: list, cache: str | bool | None = None
+) -> list[tuple]:
     """Run `protocol` at `points`, a list of (index, `RunParameters`); returns one
     (index, outputs or None, error or None, meta) per point. A failure is returned,
     not raised, so that one point cannot take the others of its batch down. `cache`:
-    the folder of the persistent compilation cache, set on a worker's first call."""
+    the folder of the persistent compilation cache (`True`: this worker's
+    `rodsde.compilation_cache_dir()`), set on a worker's first call."""
     record = _record(cache)
     start, compiled = time.perf_counter(), _WORKER["compile_s"]
     try:
@@ -302,7 +378,7 @@ def run_sweep(
     retry_failed: bool = False,
     progress: Callable[[SweepProgress], None] | None = None,
     connect_timeout: float = 10.0,
-    compilation_cache: str | None = None,
+    compilation_cache: str | bool | None = None,
     processes: bool = True,
 ) -> xr.Dataset:
     """Run every point of `spec` not yet in the store at `store` and return the whole
@@ -316,85 +392,89 @@ def run_sweep(
     - `progress`: called with a `SweepProgress` after each point is written.
     - `compilation_cache`: a folder for JAX's persistent compilation cache on the
       workers, so that a new or restarted worker loads the integrators instead of
-      compiling them (~8 s instead of ~25 s for the first point at N = 6 here); the
-      local workers then run with `EQX_ON_ERROR=nan` (set it on a cluster's workers
-      for the same effect).
+      compiling them (~8 s instead of ~25 s for the first point at N = 6 here), or
+      `True` for each worker's `rodsde.compilation_cache_dir()` (the default folder of
+      the `rodsde` commands, found on the worker's own machine); the local workers then
+      run with `EQX_ON_ERROR=nan` (set it on a cluster's workers for the same effect).
     - `processes=False`: the local workers are threads of this process instead; they
       start at once and share its compiled programs (for small sweeps and tests;
       `compilation_cache` is then not used).
 
     The store is made on the first run and is continued by later ones (a store made by
     another spec is refused, untouched). Each point is written as soon as it finishes.
+    The store is locked while this runs (`rodsde.SweepStore.lock`): a store another
+    live process is writing is refused with a `RuntimeError`, before any cluster starts.
     """
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}.")
-    todo = (PENDING, FAILED) if retry_failed else (PENDING,)
-    if SweepStore.check(store, spec):
-        status = SweepStore(store, spec).status()
-        if not np.isin(status, todo).any():
-            return open_sweep(store)
-    # Checks inside compiled programs (`equinox.error_if`) run as host callbacks, and JAX
-    # does not cache a program with callbacks on disk. With EQX_ON_ERROR=nan a failed
-    # check poisons the state with NaN instead (the point then fails as non-finite), the
-    # integrators can be cached, and a restarted worker loads them instead of compiling.
-    # (XLA:CPU logs two spurious lines at ERROR level for every program it loads from
-    # the cache, "+prefer-no-gather is not supported on the host", hence the log level.)
-    env = {}
-    if not processes and scheduler is None:
-        compilation_cache = None  # the workers are this process: leave its settings alone
-    if compilation_cache is not None:
-        env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
-    with _client(workers, scheduler, connect_timeout, env, processes) as client:
-        from distributed import as_completed
+    with SweepStore.lock(store):
+        todo = (PENDING, FAILED) if retry_failed else (PENDING,)
+        if SweepStore.check(store, spec):
+            status = SweepStore(store, spec).status()
+            if not np.isin(status, todo).any():
+                return open_sweep(store)
+        # Checks inside compiled programs (`equinox.error_if`) run as host callbacks, and JAX
+        # does not cache a program with callbacks on disk. With EQX_ON_ERROR=nan a failed
+        # check poisons the state with NaN instead (the point then fails as non-finite), the
+        # integrators can be cached, and a restarted worker loads them instead of compiling.
+        # (XLA:CPU logs two spurious lines at ERROR level for every program it loads from
+        # the cache, "+prefer-no-gather is not supported on the host", hence the log level.)
+        env = {}
+        if not processes and scheduler is None:
+            compilation_cache = None  # the workers are this process: leave its settings alone
+        if compilation_cache is not None:
+            env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
+        with _client(workers, scheduler, connect_timeout, env, processes) as client:
+            from distributed import as_completed
 
-        st = SweepStore.open_or_create(store, spec)
-        status = st.status()
-        pending = [i for i in spec.grid.indices() if status[i] in todo]
-        done, failed = int((status == DONE).sum()), int((status == FAILED).sum())
-        if retry_failed:
-            failed = 0
-        total, computed, start = spec.grid.size, 0, time.perf_counter()
-        futures = {}
-        for batch in _batches(spec, pending):
-            points = [(i, spec.grid.point(i)) for i in batch]
-            futures[
-                client.submit(compute, spec.protocol, points, compilation_cache, pure=False)
-            ] = batch
-        for future in as_completed(futures):
-            try:
-                results = future.result()
-            except Exception as err:  # the task itself could not run (e.g. killed workers)
-                results = [(i, None, _error(err), {}) for i in futures[future]]
-            future.release()
-            for index, outputs, error, meta in results:
-                tick = time.perf_counter()
-                if error is None:
-                    st.write(index, outputs, meta)
-                    done += 1
-                else:
-                    st.fail(index, error, meta)
-                    failed += 1
-                write = time.perf_counter() - tick
-                computed += 1
-                if progress is not None:
-                    elapsed = time.perf_counter() - start
-                    left = len(pending) - computed
-                    state = (outputs or {}).get("state")
-                    progress(
-                        SweepProgress(
-                            labels=spec.grid.labels(index),
-                            outcome=error
-                            or ("done" if state is None or np.ndim(state) else str(state)),
-                            failed_point=error is not None,
-                            done=done,
-                            failed=failed,
-                            total=total,
-                            wall_s=meta.get("wall_s", math.nan),
-                            write_s=write,
-                            elapsed=elapsed,
-                            eta=elapsed / computed * left,
+            st = SweepStore.open_or_create(store, spec)
+            status = st.status()
+            pending = [i for i in spec.grid.indices() if status[i] in todo]
+            done, failed = int((status == DONE).sum()), int((status == FAILED).sum())
+            if retry_failed:
+                failed = 0
+            total, computed, start = spec.grid.size, 0, time.perf_counter()
+            futures = {}
+            for batch in _batches(spec, pending):
+                points = [(i, spec.grid.point(i)) for i in batch]
+                futures[
+                    client.submit(compute, spec.protocol, points, compilation_cache, pure=False)
+                ] = batch
+            for future in as_completed(futures):
+                try:
+                    results = future.result()
+                except Exception as err:  # the task itself could not run (e.g. killed workers)
+                    results = [(i, None, _error(err), {}) for i in futures[future]]
+                future.release()
+                for index, outputs, error, meta in results:
+                    tick = time.perf_counter()
+                    if error is None:
+                        st.write(index, outputs, meta)
+                        done += 1
+                    else:
+                        st.fail(index, error, meta)
+                        failed += 1
+                    write = time.perf_counter() - tick
+                    computed += 1
+                    if progress is not None:
+                        elapsed = time.perf_counter() - start
+                        left = len(pending) - computed
+                        state = (outputs or {}).get("state")
+                        progress(
+                            SweepProgress(
+                                labels=spec.grid.labels(index),
+                                outcome=error
+                                or ("done" if state is None or np.ndim(state) else str(state)),
+                                failed_point=error is not None,
+                                done=done,
+                                failed=failed,
+                                total=total,
+                                wall_s=meta.get("wall_s", math.nan),
+                                write_s=write,
+                                elapsed=elapsed,
+                                eta=elapsed / computed * left,
+                            )
                         )
-                    )
-    return open_sweep(store)
+        return open_sweep(store)
