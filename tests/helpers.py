@@ -1,7 +1,9 @@
 import contextlib
+import dataclasses
 import importlib.util
 import pathlib
 import sys
+import time
 
 import equinox as eqx
 import jax
@@ -267,3 +269,53 @@ def bend_and_twist_samples(rod, ys):
     u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
     omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
     return u, omega3
+
+
+@dataclasses.dataclass(frozen=True)
+class Echo(rs.AbstractProtocol):
+    """A sweep protocol without physics, for tests of the sweep machinery (Dask, the
+    store, killed processes): each point waits `delay` s and returns numbers made from
+    its parameters (after the memory check of its rod), so that no worker compiles
+    anything."""
+
+    delay: float = 0.0
+    frames: int = 3
+    kind = "echo"
+    batchable = True
+
+    def outputs(self):
+        return dict(
+            state=rs.Output((), "str", "1", "the shape"),
+            value=rs.Output((), "f8", "1", "omega_ratio * alpha"),
+            series=rs.Output(("frame",), "f8", "rad", "alpha at each frame"),
+        )
+
+    def extra_dims(self):
+        return {"frame": self.frames}
+
+    def run(self, points):
+        for p in points:
+            rs.check_memory(p.bonds)  # as a rod would be: a point too large fails
+        time.sleep(self.delay * len(points))
+        return [
+            dict(
+                state=p.shape,
+                value=p.omega_ratio * p.alpha,
+                series=np.full(self.frames, p.alpha),
+            )
+            for p in points
+        ]
+
+
+def fake_outputs(protocol, value: int) -> dict:
+    """Outputs of `protocol`'s names, types and shapes, every value made from `value`."""
+    sizes = protocol.extra_dims()
+    out = {}
+    for name, o in protocol.outputs().items():
+        scalar = {"f8": float(value), "i8": value, "bool": True, "str": f"s{value}"}[o.dtype]
+        if o.dims:
+            shape = tuple(sizes[d] for d in o.dims)
+            out[name] = np.full(shape, scalar, dtype=object if o.dtype == "str" else None)
+        else:
+            out[name] = scalar
+    return out

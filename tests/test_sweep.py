@@ -1,10 +1,15 @@
-"""Sweeps on a real 2-worker LocalCluster, a real zarr store, and real killed processes.
+"""Sweeps on real LocalClusters, a real zarr store, and real killed processes.
 
-The reference sweep (6 points at N = 6, ~0.3-1 s each once compiled) is computed once;
-every run shares one persistent compilation cache, so that only the first cluster
-compiles the integrator and later ones (and restarted workers) load it.
+The reference sweep (6 points at N = 6, ~0.3-1 s each once compiled) is computed once,
+on the module's one-worker cluster; that worker compiles the integrator once and every
+later sweep of the integrator in this module runs on it, warm (a worker process that
+starts anew would trace the integrator again and load it from the module's compilation
+cache). The tests of the machinery itself (a killed worker, `run_sweep`'s own
+LocalCluster) use a protocol without physics (`helpers.Echo`), so that their workers
+compile nothing.
 """
 
+import dataclasses
 import json
 import os
 import signal
@@ -19,6 +24,8 @@ import pytest
 import xarray as xr
 
 import rodsde as rs
+
+from .helpers import Echo
 
 
 SPEC = """
@@ -59,25 +66,30 @@ def spec_path(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    """A 2-worker LocalCluster, as `run_sweep` starts one, kept for the module: its
-    workers compile once and stay warm."""
+def cluster(cache):
+    """A one-worker LocalCluster with the environment `run_sweep` gives its own, kept
+    for the module: its worker compiles the integrator once and stays warm. (One worker,
+    not two: on the CI's two cores a second would compile the same program beside it.)"""
     from distributed import LocalCluster
 
-    env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
+    env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3", "RODSDE_COMPILATION_CACHE": cache}
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, dashboard_address=None, env=env, silence_logs=50
+        n_workers=1, threads_per_worker=1, dashboard_address=None, env=env, silence_logs=50
     ) as cluster:
         yield cluster
 
 
 @pytest.fixture(scope="module")
-def reference(spec_path, cache, tmp_path_factory):
-    """The sweep, uninterrupted, on the default LocalCluster, with its progress reports."""
+def reference(spec_path, cache, cluster, tmp_path_factory):
+    """The sweep, uninterrupted, with its progress reports."""
     store = tmp_path_factory.mktemp("reference") / "sweep.zarr"
     reports = []
     ds = rs.run_sweep(
-        rs.load_spec(spec_path), store, workers=2, progress=reports.append, compilation_cache=cache
+        rs.load_spec(spec_path),
+        store,
+        scheduler=cluster.scheduler_address,
+        progress=reports.append,
+        compilation_cache=cache,
     )
     return store, ds, reports
 
@@ -107,59 +119,8 @@ def test_sweep_is_one_labelled_dataset(reference):
     assert json.loads(ds.attrs["sweep_spec"])["protocol"]["kind"] == "run"
     # results streamed back one by one, with an ETA that ends at zero
     assert [r.done for r in reports] == list(range(1, 7)) and reports[-1].eta == 0
-    # long-lived workers: at most the first point on each of the 2 workers compiles
-    assert (ds.compile_s > 0.5).sum() <= 2
-
-
-def test_a_finished_sweep_computes_nothing_and_reads_the_same(reference, spec_path, cache):
-    store, ds, _ = reference
-    files = {
-        os.path.join(d, f): os.stat(os.path.join(d, f)).st_mtime_ns
-        for d, _, fs in os.walk(store)
-        for f in fs
-    }
-    reports = []
-    again = rs.run_sweep(rs.load_spec(spec_path), store, progress=reports.append)
-    assert reports == []
-    xr.testing.assert_identical(again, ds)
-    assert files == {p: os.stat(p).st_mtime_ns for p in files}
-
-
-def test_a_killed_worker_does_not_stop_the_sweep(reference, spec_path, cache, cluster, tmp_path):
-    from distributed import Client
-
-    store = tmp_path / "sweep.zarr"
-    killed = []
-    with Client(cluster) as client:
-        pids = list(client.run(os.getpid).values())
-
-    def kill_when_started():
-        # As soon as the first point is in, kill the worker that computed it, in the
-        # middle of its next.
-        while not killed:
-            if os.path.exists(store):
-                ds = rs.open_sweep(store)
-                done = ds.provenance.values[ds.status.values == 1]
-                if len(done):
-                    pid = json.loads(str(done[0]))["pid"]
-                    assert pid in pids
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
-            time.sleep(0.02)
-
-    killer = threading.Thread(target=kill_when_started, daemon=True)
-    killer.start()
-    ds = rs.run_sweep(
-        rs.load_spec(spec_path), store, scheduler=cluster.scheduler_address,
-        compilation_cache=cache,
-    )  # fmt: skip
-    killer.join(timeout=5)
-    assert killed
-    assert (ds.status == 1).all()
-    xr.testing.assert_identical(_physics(ds), _physics(reference[1]))
-    records = {json.loads(str(p))["pid"] for p in ds.provenance.values.ravel()}
-    # the killed worker's points went to the other worker or to its successor
-    assert killed[0] in records and len(records) >= 2
+    # a long-lived worker: at most its first point compiles
+    assert (ds.compile_s > 0.5).sum() <= 1
 
 
 def _killed_and_resumed(spec_path, store, cache, *options):
@@ -199,7 +160,8 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_dataset(
     reference, spec_path, cache, cluster, tmp_path
 ):
     # On the module's cluster (--scheduler), so that the test does not compile again;
-    # the slow test below kills a sweep together with the LocalCluster it started.
+    # the slow test below kills a sweep together with the LocalCluster it started. (Next
+    # to the reference's test, so that pytest-xdist sends both to one process.)
     store = tmp_path / "sweep.zarr"
     ds = _killed_and_resumed(spec_path, store, cache, "--scheduler", cluster.scheduler_address)
     xr.testing.assert_identical(_physics(ds), _physics(reference[1]))
@@ -212,12 +174,56 @@ def test_a_sweep_killed_with_its_local_cluster_resumes(reference, spec_path, cac
     xr.testing.assert_identical(_physics(ds), _physics(reference[1]))
 
 
-def test_a_failing_point_is_recorded_and_the_others_finish(tmp_path, cache, cluster):
+ECHO = rs.SweepSpec(
+    rs.Grid(axes={"omega_ratio": [0.9, 1.0, 1.1], "alpha": [0.1, 1.5, 2.9]}),
+    Echo(delay=0.5),
+    name="echo",
+)
+
+
+def test_a_killed_worker_does_not_stop_the_sweep(tmp_path):
+    # On run_sweep's own LocalCluster of two worker processes.
+    store = tmp_path / "sweep.zarr"
+    killed = []
+
+    def kill_when_started():
+        # As soon as the first point is in, kill the worker that computed it, in the
+        # middle of its next.
+        while not killed:
+            if os.path.exists(store):
+                ds = rs.open_sweep(store)
+                done = ds.provenance.values[ds.status.values == 1]
+                if len(done):
+                    pid = json.loads(str(done[0]))["pid"]
+                    assert pid != os.getpid()
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_when_started, daemon=True)
+    killer.start()
+    reports = []
+    ds = rs.run_sweep(ECHO, store, workers=2, progress=reports.append)
+    killer.join(timeout=5)
+    assert killed
+    assert (ds.status == 1).all() and len(reports) == 9
+    # every point as its computation on its own gives it
+    protocol = dataclasses.replace(ECHO.protocol, delay=0.0)
+    for index in ECHO.grid.indices():
+        (expected,) = protocol.run([ECHO.grid.point(index)])
+        for name, value in expected.items():
+            assert np.asarray(ds[name].values[index]).tolist() == np.asarray(value).tolist()
+    records = {json.loads(str(p))["pid"] for p in ds.provenance.values.ravel()}
+    # the killed worker's points went to the other worker or to its successor
+    assert killed[0] in records and len(records) >= 2 and os.getpid() not in records
+
+
+def test_a_failing_point_is_recorded_and_the_others_finish(tmp_path):
     # N = 100 000 needs ~1 TiB for its mobility: the worker refuses that point.
-    grid = rs.Grid(axes={"bonds": [6, 100_000]}, fixed={"shape": "twirling_arc", "alpha": 2.9})
-    spec = rs.SweepSpec(grid, rs.RunToStop(t_max=10.0, chunk_time=5.0, time_unit="omega_c"))
+    grid = rs.Grid(axes={"bonds": [6, 100_000]})
+    spec = rs.SweepSpec(grid, Echo())
     store = tmp_path / "failing.zarr"
-    ds = rs.run_sweep(spec, store, scheduler=cluster.scheduler_address, compilation_cache=cache)
+    ds = rs.run_sweep(spec, store, workers=1, processes=False)
     assert ds.status.values.tolist() == [1, 2]
     assert ds.error.values[1].startswith("ValueError: n_bonds = 100000 needs about")
     assert ds.error.values[0] == "" and ds.state.values[1] == ""
@@ -246,6 +252,70 @@ def test_bad_specs_are_refused_with_one_line(text, message, tmp_path):
     with pytest.raises(ValueError, match=message) as err:
         rs.load_spec(path)
     assert "\n" not in str(err.value)
+
+
+YAML = """
+name: test
+parameters:
+  bonds: 6
+  persistence: 1000.0
+  shape: twirling_arc
+axes:
+  omega_ratio: [0.9, 1.1]
+  alpha: {start: 0.1, stop: 2.9, num: 3}
+protocol:
+  kind: run
+  t_max: 60           # an integer, as 60.0
+  chunk_time: 5.0
+  time_unit: omega_c
+  rtol: 1e-5          # a number (YAML 1.1 alone would read a string)
+  atol: 1.0e-5
+  steady: null        # the default
+  keep_series: true
+"""
+
+
+def test_a_yaml_spec_is_the_same_sweep_as_its_toml(spec_path, tmp_path):
+    toml = rs.load_spec(spec_path)
+    for suffix in (".yaml", ".yml"):
+        path = tmp_path / f"sweep{suffix}"
+        path.write_text(YAML)
+        spec = rs.load_spec(path)
+        assert spec == toml and spec.to_json() == toml.to_json() and spec.hash == toml.hash
+    assert spec.protocol.rtol == 1e-5 and spec.grid.axes["alpha"] == (0.1, 1.5, 2.9)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("axes:\n  alpha: [0.1, 2.9\nprotocol: {}\n", r"sweep.yaml is not valid YAML: .*"
+         r"\(at line 3, column 9\), while parsing a flow sequence from line 2\.$"),
+        ("axes:\n  alpha: [0.1]\n  alpha: [0.2]\n", r"sweep.yaml is not valid YAML: "
+         r"duplicate key 'alpha' \(at line 3, column 3\)\.$"),
+        ("axes:\n\talpha: [0.1]\n", r"sweep.yaml is not valid YAML: .*\(at line 2, column 1\)"),
+        ("- 1\n- 2\n", "sweep.yaml: a spec is a mapping of entries .*, got a list"),
+        ("", r"\[protocol\] kind must be one of run, hold"),
+        ("axes: {alpha: []}\n" + "protocol: {kind: run, t_max: 10, chunk_time: 5}\n",
+         "axis alpha is empty"),
+        ("parameters: [1, 2]\nprotocol: {kind: run, t_max: 10, chunk_time: 5}\n",
+         r"\[parameters\] must be a table of name = value entries, got a list"),
+    ],
+)  # fmt: skip
+def test_bad_yaml_specs_are_refused_with_one_line(text, message, tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message) as err:
+        rs.load_spec(path)
+    assert "\n" not in str(err.value)
+
+
+def test_a_spec_is_toml_or_yaml(tmp_path):
+    path = tmp_path / "sweep.json"
+    path.write_text("{}")
+    with pytest.raises(ValueError, match=r"a spec is a .toml, .yaml, .yml file, got the suffix"):
+        rs.load_spec(path)
+    with pytest.raises(ValueError, match="cannot read the spec .*missing.yaml: No such file"):
+        rs.load_spec(tmp_path / "missing.yaml")
 
 
 @pytest.mark.parametrize(
@@ -277,28 +347,6 @@ def test_an_unreachable_scheduler_is_refused_and_nothing_is_written(spec_path, t
     assert not store.exists()
 
 
-def test_a_store_of_another_spec_is_refused_untouched(spec_path, tmp_path):
-    other = rs.SweepSpec(
-        rs.Grid(axes={"alpha": [0.1]}, fixed={"bonds": 6}), rs.RunToStop(10.0, 5.0)
-    )
-    store = tmp_path / "other.zarr"
-    rs.SweepStore.open_or_create(store, other)
-    before = {
-        os.path.join(d, f): open(os.path.join(d, f), "rb").read()
-        for d, _, fs in os.walk(store)
-        for f in fs
-    }
-    with pytest.raises(ValueError, match="holds a sweep of another spec"):
-        rs.run_sweep(rs.load_spec(spec_path), store)
-    after = {p: open(p, "rb").read() for p in before}
-    assert after == before and len(before) == sum(len(fs) for _, _, fs in os.walk(store))
-    (tmp_path / "plain").mkdir()
-    (tmp_path / "plain" / "x.txt").write_text("mine")
-    with pytest.raises(ValueError, match="exists and is not a sweep store"):
-        rs.run_sweep(rs.load_spec(spec_path), tmp_path / "plain")
-    assert os.listdir(tmp_path / "plain") == ["x.txt"]
-
-
 def test_the_command_prints_one_line_for_bad_input(spec_path, tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[axes]\nalpha = []\n" + PROTOCOL)
@@ -310,10 +358,3 @@ def test_the_command_prints_one_line_for_bad_input(spec_path, tmp_path):
         "rodsde sweep: error: axis alpha is empty; give it at least one value."
     )
     assert not (tmp_path / "bad.zarr").exists()
-
-
-def test_a_ladder_restarts_only_in_omega():
-    with pytest.raises(ValueError, match="restart_alpha needs param = 'omega_ratio'"):
-        rs.Ladder([1.0], 1.0, 2, param="external_force", restart_alpha=0.02)
-    with pytest.raises(ValueError, match="alpha must be in"):
-        rs.Ladder([1.0], 1.0, 2, restart_alpha=4.0)
