@@ -206,6 +206,7 @@ def _locked(path: str) -> Iterator[None]:
         yield
         return
     name = f"{os.path.normpath(path)}.lock"
+    os.makedirs(os.path.dirname(name) or ".", exist_ok=True)
     while True:
         fd = os.open(name, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -224,7 +225,8 @@ def _locked(path: str) -> Iterator[None]:
         # The previous holder removes the file on release: if it did so after this
         # process opened it, the lock is on a file nobody else will find. Try again.
         try:
-            if os.stat(name).st_ino == os.fstat(fd).st_ino:
+            here, held = os.stat(name), os.fstat(fd)
+            if (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino):
                 break
         except FileNotFoundError:
             pass

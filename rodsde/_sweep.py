@@ -227,9 +227,7 @@ def load_spec(path: str | os.PathLike) -> SweepSpec:
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
     if suffix not in SPEC_SUFFIXES:
-        raise ValueError(
-            f"{path}: a spec is a {', '.join(SPEC_SUFFIXES)} file, got the suffix {suffix!r}."
-        )
+        raise ValueError(f"{path}: a spec file ends in .toml, .yaml or .yml, got {suffix!r}.")
     try:
         with open(path, "rb") as f:
             if suffix == ".toml":

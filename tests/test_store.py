@@ -197,7 +197,10 @@ def test_the_lock_is_held_by_one_holder_at_a_time(tmp_path):
                 pass
     assert not os.path.exists(f"{store}.lock")  # removed on release
     with rs.SweepStore.lock(str(store) + "/"):  # one store, however it is written
-        pass
+        with pytest.raises(RuntimeError, match="is being written by another sweep"):
+            rs.SweepStore.lock(store).__enter__()
+    with rs.SweepStore.lock(tmp_path / "new" / "s.zarr"):  # in a folder not made yet
+        assert os.path.exists(tmp_path / "new" / "s.zarr.lock")
 
 
 def test_a_store_another_process_writes_is_refused_with_one_line(tmp_path):

@@ -312,7 +312,8 @@ def test_bad_yaml_specs_are_refused_with_one_line(text, message, tmp_path):
 def test_a_spec_is_toml_or_yaml(tmp_path):
     path = tmp_path / "sweep.json"
     path.write_text("{}")
-    with pytest.raises(ValueError, match=r"a spec is a .toml, .yaml, .yml file, got the suffix"):
+    message = r"sweep.json: a spec file ends in .toml, .yaml or .yml, got '.json'"
+    with pytest.raises(ValueError, match=message):
         rs.load_spec(path)
     with pytest.raises(ValueError, match="cannot read the spec .*missing.yaml: No such file"):
         rs.load_spec(tmp_path / "missing.yaml")
