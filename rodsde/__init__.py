@@ -179,6 +179,7 @@ from ._run import (
     ThermalStep as ThermalStep,
     twist_step_limit as twist_step_limit,
 )
+from ._separatrix import Separatrix as Separatrix, separatrix as separatrix
 from ._shapes import (
     arc as arc,
     from_configuration as from_configuration,

@@ -58,35 +58,6 @@ def spec(n_bonds, persistence, ratios, alphas, chi_c, t_max, chunk=5.0) -> rs.Sw
     return rs.SweepSpec(grid, stop, name="fig1g_stability_diagram")
 
 
-def separatrix(omega_ratios, alphas, labels):
-    """For every omega: the boundary angle between the largest twirling alpha below the
-    smallest overwhirling one (NaN if the column is all one label), and whether the
-    column is monotone (twirling below, overwhirling above)."""
-    out = []
-    for i in range(len(omega_ratios)):
-        over = np.array([labels[i][j] == "overwhirling" for j in range(len(alphas))])
-        if over.all():
-            out.append((0.0, alphas[0], True))
-        elif not over.any():
-            out.append((alphas[-1], np.inf, True))
-        else:
-            first = int(np.argmax(over))
-            monotone = bool(over[first:].all())
-            out.append((alphas[first - 1] if first > 0 else 0.0, alphas[first], monotone))
-    return out
-
-
-def separatrix_end(omega_ratios, labels):
-    """Bracket of omega/omega_c at the smallest alpha: the largest ratio still twirling
-    and the smallest overwhirling above it."""
-    col = [labels[i][0] for i in range(len(omega_ratios))]
-    over = np.array([c == "overwhirling" for c in col])
-    first = int(np.argmax(over)) if over.any() else len(col)
-    low = omega_ratios[first - 1] if first > 0 else np.nan
-    high = omega_ratios[first] if first < len(col) else np.nan
-    return float(low), float(high)
-
-
 def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     n, persistence = (10, 1e3) if quick else (30, 1e3)
     params = rs.ReducedParameters.from_omega_ratio(n, persistence, 1.0)
@@ -108,8 +79,7 @@ def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     labels = ds.state.values.tolist()
     flat = ds.stack(run=("omega_ratio", "alpha"))
     runs = [flat.isel(run=k) for k in range(flat.sizes["run"])]
-    low, high = separatrix_end(ratios, labels)
-    end = 0.5 * (low + high)
+    sep = rs.separatrix(ratios, alphas, labels)
     summary = dict(
         n_bonds=n,
         persistence_ratio=persistence,
@@ -121,12 +91,12 @@ def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
         labels=labels,
         undecided=[(float(r.omega_ratio), float(r.alpha)) for r in runs if not r.decided],
         separatrix=[
-            dict(omega_ratio=float(r), alpha_low=float(lo), alpha_high=float(hi), monotone=m)
-            for r, (lo, hi, m) in zip(ratios, separatrix(ratios, alphas, labels))
+            dict(omega_ratio=float(r), alpha_low=float(lo), alpha_high=float(hi), monotone=bool(m))
+            for r, lo, hi, m in zip(ratios, sep.alpha_low, sep.alpha_high, sep.monotone)
         ],
-        separatrix_end_bracket=[low, high],
-        separatrix_end=end,
-        separatrix_end_over_linear=end / linear_ratio,
+        separatrix_end_bracket=[sep.end_low, sep.end_high],
+        separatrix_end=sep.end,
+        separatrix_end_over_linear=sep.end / linear_ratio,
         runs=[
             dict(
                 omega_ratio=float(r.omega_ratio),
