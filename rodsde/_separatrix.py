@@ -46,7 +46,9 @@ class Separatrix:
 
 
 def separatrix(
-    omega_ratios: Sequence[float], alphas: Sequence[float], labels: Sequence[Sequence[str]]
+    omega_ratios: Sequence[float] | np.ndarray,
+    alphas: Sequence[float] | np.ndarray,
+    labels: Sequence[Sequence[str]] | np.ndarray,
 ) -> Separatrix:
     """Bracket the separatrix from `labels[i][j]`, the final state of the run at
     `omega_ratios[i]` from the arc of angle `alphas[j]` (both increasing)."""

@@ -22,6 +22,12 @@ def test_brackets_each_column_and_the_end():
     assert (s.end_low, s.end_high, s.end) == (1.0, 1.1, pytest.approx(1.05))
 
 
+def test_takes_the_arrays_of_a_sweep_dataset():
+    labels = np.array([[T, O], [O, O]])
+    s = rs.separatrix(np.array([1.0, 2.0]), np.array([0.1, 0.2]), labels)
+    np.testing.assert_array_equal(s.alpha_high, [0.2, 0.1])
+
+
 def test_a_grid_that_never_overwhirls_has_an_open_bracket():
     s = rs.separatrix([1.0, 2.0], [0.1, 0.2], [[T, rs.TRANSIENT], [T, T]])
     np.testing.assert_array_equal(s.alpha_low, [0.2, 0.2])
