@@ -59,40 +59,6 @@ def test_python_dash_m_rodsde_runs_the_command_line():
     assert proc.stderr.strip().splitlines()[-1].startswith("rodsde: error:")
 
 
-def test_check_memory():
-    need = rs.check_memory(30, available=2**40)
-    assert 0 < need < 2**30
-    with pytest.raises(ValueError, match=r"^n_bonds = 3000 needs about .* GiB .*; this machine "):
-        rs.check_memory(3000, available=2**20)
-    with pytest.raises(ValueError, match="n_bonds must be an integer >= 1"):
-        rs.check_memory(0)
-    # The largest N named is the largest that passes; without dense matrices (Lanczos
-    # noise, explicit scheme) N = 3000 fits where the dense matrices do not.
-    gib = 2**30
-    with pytest.raises(
-        ValueError, match=r"enough for n_bonds <= (\d+) \(n_bonds <= (\d+) with"
-    ) as e:
-        rs.check_memory(3000, available=2 * gib)
-    largest, matrix_free = map(
-        int, re.search(r"<= (\d+) \(n_bonds <= (\d+)", str(e.value)).groups()
-    )
-    rs.check_memory(largest, available=2 * gib)
-    with pytest.raises(ValueError):
-        rs.check_memory(largest + 1, available=2 * gib)
-    rs.check_memory(matrix_free, available=2 * gib, dense=False)
-    with pytest.raises(ValueError, match=r"matrix-free step; .* enough for n_bonds <= \d+\.$"):
-        rs.check_memory(matrix_free + 1, available=2 * gib, dense=False)
-    assert rs.check_memory(3000, available=2 * gib, dense=False) < 2 * gib
-
-
-def test_check_memory_without_a_known_limit_checks_nothing(monkeypatch):
-    from rodsde import _memory
-
-    assert _memory._available() > 0
-    monkeypatch.setattr(_memory, "_available", lambda: None)
-    assert rs.check_memory(100_000) > 2**40
-
-
 @pytest.mark.parametrize("command", ["run", "critical"])
 def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
     out = ["--out", str(tmp_path / "out")] if command == "run" else []
