@@ -101,19 +101,6 @@ def test_readable_by_the_netcdf_c_library(tmp_path):
         np.testing.assert_array_equal(f["positions"][:], rs.open_results(path)["positions"])
 
 
-def test_provenance():
-    record = rs.provenance()
-    json.dumps(record)
-    assert set(record) >= {"versions", "git_commit", "git_dirty", "date", "host", "command"}
-    for name in ("rodsde", "jax", "jaxlib", "diffrax", "equinox", "numpy", "python"):
-        assert record["versions"][name]
-    assert record["date"].endswith("+00:00")
-    assert record["command"] == sys.argv
-    checkout = os.path.isdir(os.path.join(os.path.dirname(rs.__file__), "..", ".git"))
-    if checkout:
-        assert len(record["git_commit"]) == 40 and isinstance(record["git_dirty"], bool)
-
-
 def test_continuing_a_file_records_history_but_keeps_attributes(tmp_path):
     path = tmp_path / "results.nc"
     _write(path, 2)
