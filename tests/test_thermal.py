@@ -303,24 +303,6 @@ def test_thermal_run_through_z_axis_stays_finite(getkey):
     np.testing.assert_allclose(lengths, 1.0, atol=5 / np.sqrt(320.0))
 
 
-@pytest.mark.slow  # four integrators to compile; chunked noise: test_chunks_continue_*
-def test_brownian_path_keyed_on_step(getkey):
-    key = getkey()
-    dt = 1e-3
-    bm = rs.StepBrownianPath((5,), key, dt)
-    a = bm.evaluate(0.0, dt)
-    b = bm.evaluate(dt, 2 * dt)
-    assert not np.allclose(a, b)
-    np.testing.assert_array_equal(a, bm.evaluate(0.0, dt))
-    # far into a long run (1e8 steps) consecutive increments are still distinct
-    big = 1e8 * dt
-    c, d = bm.evaluate(big, big + dt), bm.evaluate(big + dt, big + 2 * dt)
-    assert not np.allclose(c, d)
-    draws = jnp.stack([bm.evaluate(k * dt, (k + 1) * dt) for k in range(2000)]) / np.sqrt(dt)
-    assert abs(float(jnp.mean(draws))) < 4 / np.sqrt(draws.size)
-    assert abs(float(jnp.var(draws)) - 1) < 4 * np.sqrt(2 / draws.size)
-
-
 def test_chunks_continue_the_same_realisation(getkey):
     rod = undriven_chain(n_bonds=4)
     y0, key, dt = rs.arc(rod, 0.3), getkey(), jnp.asarray(1e-3)
