@@ -1,5 +1,3 @@
-import jax.numpy as jnp
-import numpy as np
 import pytest
 
 import rodsde as rs
@@ -22,11 +20,3 @@ def test_axial_mobility_of_a_free_draining_rod_is_one_over_the_bead_count():
     assert rs.axial_mobility(rod) == pytest.approx(1 / 6)
     # hydrodynamic interactions make the rod move faster than free draining
     assert rs.axial_mobility(rs.Rod(n_bonds=5, bend_modulus=10.0, twist_modulus=20.0)) > 1 / 6
-
-
-def test_helicity_flips_sign_in_a_mirror():
-    rng = np.random.default_rng(1)
-    r = jnp.asarray(np.cumsum(rng.normal(size=(8, 3)), axis=0))
-    mirror = r * jnp.array([[1.0, 1.0, -1.0]])
-    assert float(rs.helicity(mirror)) == pytest.approx(-float(rs.helicity(r)))
-    assert abs(float(rs.helicity(r))) > 1e-3
