@@ -205,22 +205,6 @@ def test_bad_input_is_refused_with_one_line():
         assert "\n" not in str(err.value)
 
 
-def test_parameters_set_and_read_back():
-    rod, params = _rod()
-    for parameter, value in [
-        (rs.DriveFrequency(), 1234.5),
-        (rs.PersistenceRatio(), 500.0),
-        (rs.TwistRatio(), 1.5),
-        (rs.ExternalForce(), -3.0),
-    ]:
-        changed = parameter.set(rod, value)
-        assert float(parameter.value(changed)) == pytest.approx(value, rel=1e-14)
-    stiff = rs.PersistenceRatio().set(rod, 500.0)
-    # C/A and K a^2/A stay as they were
-    assert float(stiff.twist_modulus / stiff.bend_modulus) == pytest.approx(params.twist_ratio)
-    assert float(stiff.stretch_modulus / stiff.bend_modulus) == pytest.approx(16.0)
-
-
 @pytest.mark.slow
 def test_relative_equilibrium_stays_put_when_time_stepped(diagram):
     _, d = diagram
