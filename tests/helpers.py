@@ -267,3 +267,42 @@ def bend_and_twist_samples(rod, ys):
     u = 1 - jnp.sum(t[..., :-1, :] * t[..., 1:, :], axis=-1)
     omega3 = jax.vmap(jax.vmap(lambda r, th: rod.strains(r, th).twist))(r, psi)
     return u, omega3
+
+
+def synthetic_diagram(n_bonds=4, reference=2.0):
+    """A `rodsde.BifurcationDiagram` made up by hand (no computation): a twirling branch
+    of 5 points in omega, stable below its Hopf point at 3.5 (between points 2 and 3),
+    and a whirling branch of 6 points that leaves it downwards and turns at a fold at
+    2.2 (between points 2 and 3), stable after it. Every series is distinct per point."""
+    state = 4 * n_bonds + 3
+
+    def point(kind, branch, index, parameter, y):
+        return rs.BifurcationPoint(
+            kind=kind, branch=branch, index=index, parameter=parameter, chi=0.5 * parameter,
+            eigenvalue=complex(0.0, 1.5 if kind == "hopf" else 0.0), velocity=0.0,
+            base_torque=10 * parameter, end_radius=0.1 * parameter, extension=0.9, y=y,
+            refined=True, bracket=(parameter - 0.1, parameter + 0.1),
+        )  # fmt: skip
+
+    def branch(name, values, stable, rotating, bifurcations):
+        k = np.arange(len(values), dtype=float)
+        sign = np.where(stable, -1.0, 1.0)  # Re of the leading eigenvalue
+        eigenvalues = sign[:, None] * (1.0 + k[:, None]) + 1j * np.arange(8.0)[None, :]
+        return rs.Branch(
+            name=name, parameter="omega", rotating=rotating, values=np.asarray(values, float),
+            chi=0.5 * k if rotating else np.zeros(len(k)), velocity=0.01 * k,
+            base_torque=100.0 + k, end_radius=0.2 * k, extension=1.0 - 0.1 * k,
+            ys=np.arange(len(k) * state, dtype=float).reshape(len(k), state),
+            eigenvalues=eigenvalues, stable=np.asarray(stable), arclength=0.3 * k,
+            stop="bounds", bifurcations=tuple(bifurcations), newton_iterations=7 * len(k),
+        )  # fmt: skip
+
+    hopf = point("hopf", "twirling", 2, 3.5, np.zeros(state))
+    fold = point("fold", "whirling", 2, 2.2, np.ones(state))
+    twirling = branch("twirling", [1, 2, 3, 4, 5], [1, 1, 1, 0, 0], False, [hopf])
+    whirling = branch("whirling", [3.4, 3, 2.3, 2.4, 3, 4], [0, 0, 0, 1, 1, 1], True, [fold])
+    direction = rs.HopfDirection(
+        parameter=3.5, chi=1.5, rotation_sign=-1, growth_derivative=0.2, c2=-4.0,
+        lyapunov=0.8, amplitudes=(0.005, 0.01),
+    )  # fmt: skip
+    return rs.BifurcationDiagram(twirling, whirling, direction, "omega", reference, 1.25)
