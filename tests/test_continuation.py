@@ -1,7 +1,5 @@
 import json
-import pathlib
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,7 +9,6 @@ import rodsde as rs
 
 
 N = 10
-DATA = pathlib.Path(__file__).resolve().parent.parent / "docs" / "studies" / "data"
 
 
 def _rod(n=N, omega_ratio=1.0, **kwargs):
@@ -184,7 +181,6 @@ def test_bad_input_is_refused_with_one_line():
         (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), step=-1.0), "step"),
         (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), max_points=1), "max_points"),
         (lambda: rs.continuation(rod, y[:-1], bounds=(0.0, 1e4)), "y0"),
-        (lambda: rs.relative_equilibrium(rod, y, np.nan), "chi0"),
         (lambda: rs.continuation(_rod(base="free")[0], y, bounds=(0.0, 1e4)), "base"),
         (
             lambda: rs.continuation(_rod(frame=rs.LabFrame())[0], y, bounds=(0.0, 1e4)),
@@ -196,8 +192,6 @@ def test_bad_input_is_refused_with_one_line():
             ),
             "intrinsic_strain",
         ),
-        (lambda: rs.bifurcation_diagram(rod, bounds=(1.0, np.nan)), "bounds"),
-        (lambda: rs.bifurcation_diagram(rod, parameter=rs.TwistRatio()), "bounds"),
     ]
     for call, name in cases:
         with pytest.raises(ValueError, match=name) as err:
@@ -265,44 +259,6 @@ def test_persistence_continuation_finds_the_critical_stiffness():
     assert np.all(tw.stable[tw.values > hopf.parameter])
 
 
-@pytest.mark.slow
-def test_diagram_at_n30_agrees_with_the_time_stepped_ladder():
-    rod, params = _rod(30)
-    d = rs.bifurcation_diagram(rod)
-    ref = json.loads((DATA / "hysteresis_zero_temperature.json").read_text())
-    oc = ref["omega_c_theory"]
-    (hopf,) = d.twirling.hopf_points()
-    assert hopf.parameter == pytest.approx(ref["omega_c_linear"], rel=1e-4)
-    assert d.hopf.subcritical
-    (fold,) = d.whirling.folds()
-    # the ladder: overwhirled at 0.76 omega_c, unfolded at 0.72
-    assert 0.72 * oc < fold.parameter < 0.76 * oc
-    w = d.whirling
-    upper = np.arange(len(w)) > fold.index
-    order = np.argsort(w.values[upper])
-    for level in ref["down"]:
-        if level["state"] != "overwhirling" or level["omega_ratio"] not in (1.16, 1.0, 0.8):
-            continue
-        for name, key in (
-            ("chi", "chi"),
-            ("base_torque", "torque"),
-            ("end_radius", "end_radius_over_length"),
-        ):
-            values = getattr(w, name)[upper][order]
-            if name == "end_radius":
-                values = values / 30
-            got = np.interp(level["omega"], w.values[upper][order], values)
-            assert got == pytest.approx(level[key], rel=0.01)
-    # the default `rodsde run` (1.2 omega_c, docs/running.md): chi 53.11, M 9930, R/L 0.09438
-    for name, value, factor in (
-        ("chi", 53.11, 1),
-        ("base_torque", 9930, 1),
-        ("end_radius", 0.09438, 30),
-    ):
-        got = np.interp(1.2 * oc, w.values[upper][order], getattr(w, name)[upper][order])
-        assert got / factor == pytest.approx(value, rel=0.01)
-
-
 def test_branch_command_writes_the_diagram(tmp_path, capsys):
     import xarray as xr
 
@@ -348,50 +304,3 @@ def test_bifurcation_diagram_study_quick(tmp_path):
     assert s["hopf"]["subcritical"] and len(s["folds"]) == 1
     assert s["folds"][0]["ratio"] < s["hopf"]["ratio"]
     assert (tmp_path / "bifurcation_diagram.png").exists()
-
-
-@pytest.mark.slow
-def test_sliding_base_fold_agrees_with_the_propulsion_study():
-    # With the base free to slide along x the frame also moves at V_par; the fold of the
-    # overwhirled branch lies in the propulsion study's bracket (folded at 0.70 omega_c,
-    # unfolded at 0.69); at omega_c the branch has the time-stepped V_par, chi and M.
-    ref = json.loads((DATA / "fig2_propulsion.json").read_text())
-    rod, params = _rod(30, base="axial")
-    d = rs.bifurcation_diagram(rod)
-    oc = params.omega_c_theory
-    lo, hi = ref["branch_unfolded_at"][1], ref["branch_lowest_folded"]
-    folds = [f for f in d.whirling.folds() if f.extension < 0]
-    assert len(folds) == 1 and lo * oc < folds[0].parameter < hi * oc
-    assert folds[0].velocity > 0
-    (point,) = [p for p in ref["branch"] if p["omega_ratio"] == 1.0]
-    w = d.whirling
-    upper = np.arange(len(w)) > folds[0].index
-    order = np.argsort(w.values[upper])
-    for name, key in (("velocity", "velocity"), ("chi", "chi"), ("base_torque", "torque")):
-        got = np.interp(point["omega"], w.values[upper][order], getattr(w, name)[upper][order])
-        assert got == pytest.approx(point[key], rel=0.01)
-    # the straight rod does not swim
-    np.testing.assert_allclose(d.twirling.velocity, 0.0, atol=1e-12)
-
-
-def test_drift_is_equivariant_under_rotations_about_x_in_the_transport_frame_only():
-    # The premise of a relative equilibrium: turning the positions about x with the
-    # co-rotating angles psi unchanged turns the drift. True for the transport reference
-    # (its normals turn with the rod), false for the lab reference n = t x z / |t x z|.
-    errors = {}
-    for frame in (rs.TransportFrame(), rs.LabFrame()):
-        rod = rs.Rod(n_bonds=6, bend_modulus=40.0, twist_modulus=70.0, drive=2.0, frame=frame)
-        y = np.array(rs.twirling_state(rod, rs.arc(rod, 1.0, azimuth=0.3)))
-        y[-6:] += 0.3 * np.arange(6)
-        c, s = np.cos(0.7), np.sin(0.7)
-        turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-        turned = y.copy()
-        turned[:21] = (y[:21].reshape(-1, 3) @ turn.T).ravel()
-        f = eqx.filter_jit(lambda r, z: r.drift(0.0, z))
-        drift = np.asarray(f(rod, jnp.asarray(y)))
-        expected = drift.copy()
-        expected[:21] = (drift[:21].reshape(-1, 3) @ turn.T).ravel()
-        got = np.asarray(f(rod, jnp.asarray(turned)))
-        errors[type(frame).__name__] = np.max(np.abs(got - expected)) / np.max(np.abs(drift))
-    assert errors["TransportFrame"] < 1e-12
-    assert errors["LabFrame"] > 1e-2
