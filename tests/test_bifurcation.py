@@ -69,14 +69,18 @@ def test_branch_leaves_the_hopf_point_as_its_direction_says():
     assert hopf.parameter == pytest.approx(cp.omega_c, rel=1e-8)
     assert d.hopf.parameter == hopf.parameter
     assert d.hopf.chi == pytest.approx(cp.chi_c, rel=1e-8)
+    # c2 comes from the first two points (R/L = 0.005, 0.01); the next ones, out to
+    # R/L = 0.2 from the Hopf point, follow the law to O((R/L)^2) (at N = 6 the excess
+    # is 0.8 (R/L)^2), and chi = s chi_c (1 + O((R/L)^2)) (excess 0.4 (R/L)^2)
     w = d.whirling
     r = w.end_radius / rod.n_bonds
-    near = r < 0.03
-    assert near.sum() >= 3
-    np.testing.assert_allclose(
-        (w.values[near] - hopf.parameter) / r[near] ** 2, d.hopf.c2, rtol=0.05
-    )
-    np.testing.assert_allclose(w.chi[near] / (d.hopf.rotation_sign * d.hopf.chi), 1.0, atol=0.02)
+    np.testing.assert_allclose(r[:2], d.hopf.amplitudes, rtol=1e-8)
+    near = slice(2, int(np.argmax(r >= 0.2)))  # up to R/L = 0.2 (it comes back later, folded)
+    assert near.stop - near.start >= 3
+    law = (w.values[near] - hopf.parameter) / (d.hopf.c2 * r[near] ** 2)
+    assert np.all(np.abs(law - 1) < 1.5 * r[near] ** 2), (law, r[near])
+    onset = w.chi[near] / (d.hopf.rotation_sign * d.hopf.chi)
+    assert np.all(np.abs(onset - 1) < r[near] ** 2), (onset, r[near])
     assert d.hopf.lyapunov == pytest.approx(-d.hopf.growth_derivative * d.hopf.c2, rel=1e-12)
     omega = hopf.parameter
     slope = (rs.growth_rate(rod, 1.001 * omega)[0] - rs.growth_rate(rod, 0.999 * omega)[0]) / (

@@ -68,8 +68,9 @@ def test_solution_does_not_depend_on_the_phase_of_the_guess(getkey):
     i = np.flatnonzero(w.stable)[0] + 2
     at = rs.DriveFrequency().set(rod, w.values[i])
     r, psi = at.unpack(jnp.asarray(w.ys[i]))
-    guess = np.asarray(at.pack(r @ rotation([1.0, 0.0, 0.0], 1.0).T, psi))
-    guess[6:] += 1e-4 * np.asarray(jnp.sin(jnp.arange(guess.size - 6.0)))
+    guess = np.array(at.pack(r @ rotation([1.0, 0.0, 0.0], 1.0).T, psi))
+    free = np.r_[6 : 3 * rod.n_beads, 3 * rod.n_beads + 1 : rod.state_size]  # not the clamp
+    guess[free] += 1e-4 * np.sin(np.arange(free.size))
     re = rs.relative_equilibrium(at, guess, 1.01 * w.chi[i])
     assert re.chi == pytest.approx(w.chi[i], rel=1e-8)
     np.testing.assert_allclose(re.y, w.ys[i], atol=1e-8 * rod.n_bonds)
