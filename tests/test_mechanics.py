@@ -12,7 +12,9 @@ FRAMES = [rs.TransportFrame(), rs.LabFrame()]
 
 
 def _bent_chain(key, frame):
-    rod = random_rod(6, frame=frame, base="free", intrinsic_strain=(0.1, 0.05, -0.1))
+    # The rod of test_rod.py's finite-difference test: eagerly evaluated operations are
+    # compiled once per shape, and a worker that ran one reuses them here.
+    rod = random_rod(7, frame=frame, base="free", intrinsic_strain=(0.1, 0.05, -0.1))
     r, theta = random_configuration(rod, key)
     return rod, r, theta
 
