@@ -54,6 +54,56 @@ def _positive(text):
     return value
 
 
+def _fraction(text):
+    value = _finite(text)
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text!r}")
+    return value
+
+
+def _add_noise(p):
+    p.add_argument(
+        "--noise",
+        choices=("cholesky", "lanczos"),
+        default="cholesky",
+        help="how a thermal step draws its Brownian displacements: the Cholesky factor of "
+        "the dense mobility (default), or its square root by the matrix-free Lanczos "
+        "iteration (faster from a few hundred bonds; with --scheme explicit it forms no "
+        "dense matrix)",
+    )
+    p.add_argument(
+        "--noise-tolerance",
+        type=_fraction,
+        default=None,
+        metavar="EPS",
+        help="--noise lanczos: relative change of the increment at which the iteration "
+        "stops, in (0, 1) (default 1e-4)",
+    )
+    p.add_argument(
+        "--noise-max-iterations",
+        type=lambda text: _positive_int(text, minimum=2),
+        default=None,
+        metavar="K",
+        help="--noise lanczos: most mobility products per increment, >= 2 (default 40)",
+    )
+
+
+def _noise(args):
+    """The `rodsde.AbstractNoiseMethod` of `--noise` and its options."""
+    import rodsde as rs
+
+    if args.noise == "cholesky":
+        if args.noise_tolerance is not None or args.noise_max_iterations is not None:
+            raise ValueError(
+                "--noise-tolerance and --noise-max-iterations apply only to --noise lanczos."
+            )
+        return rs.CholeskyNoise()
+    if not args.thermal:
+        raise ValueError("--noise lanczos needs --thermal: a zero-temperature run draws no noise.")
+    options = dict(tolerance=args.noise_tolerance, max_iterations=args.noise_max_iterations)
+    return rs.LanczosNoise(**{k: v for k, v in options.items() if v is not None})
+
+
 def _add_shared(p):
     p.add_argument(
         "--bonds",
@@ -185,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="thermal scheme: linearly implicit Euler-Maruyama, stable at any step "
         "(default), or explicit Euler-Maruyama, capped by the stiffest mode",
     )
+    _add_noise(run)
     run.add_argument(
         "--dt",
         type=_positive,
@@ -496,6 +547,8 @@ def _enable_compilation_cache():
 
 
 def _run(args) -> int:
+    import equinox as eqx
+
     import rodsde as rs
 
     point = rs.RunParameters(
@@ -511,9 +564,12 @@ def _run(args) -> int:
         temperature=1.0 if args.thermal else 0.0,
         seed=args.seed,
     )
+    noise = _noise(args)
     params = point.reduced()
     physical = params.to_physical(args.bead_diameter, args.viscosity, args.thermal_energy)
     rod = point.rod()
+    if not isinstance(noise, rs.CholeskyNoise):  # recorded in the results file
+        rod = eqx.tree_at(lambda r: r.noise, rod, noise)
     y0 = point.initial_state(rod)
     config = rs.RunConfig(
         t_end=args.t_end,

@@ -4,6 +4,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import rodsde as rs
@@ -117,3 +118,59 @@ def test_cache_loader_noise_is_dropped_and_other_lines_pass(capfd):
         os.write(2, b"E1215 cpu_aot_loader.cc:195] Loading XLA:CPU AOT result. ... SIGILL.\n")
         os.write(2, b"a real error\n")
     assert capfd.readouterr().err == "a real error\n"
+
+
+def test_noise_options_parse_and_bad_values_are_refused_in_one_line(capsys):
+    parser = build_parser()
+    args = parser.parse_args(["run"])
+    assert (args.noise, args.noise_tolerance, args.noise_max_iterations) == ("cholesky", None, None)
+    args = parser.parse_args(
+        ["run", "--noise", "lanczos", "--noise-tolerance", "1e-3", "--noise-max-iterations", "20"]
+    )
+    assert (args.noise, args.noise_tolerance, args.noise_max_iterations) == ("lanczos", 1e-3, 20)
+    for option, value, message in (
+        ("--noise", "qr", "argument --noise: invalid choice: 'qr'"),
+        ("--noise-tolerance", "1", "--noise-tolerance: must be in (0, 1), got '1'"),
+        ("--noise-tolerance", "nan", "--noise-tolerance: must be finite"),
+        ("--noise-max-iterations", "1", "--noise-max-iterations: must be >= 2, got 1"),
+    ):
+        with pytest.raises(SystemExit) as exit_:
+            parser.parse_args(["run", "--noise", "lanczos", option, value])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--thermal", "--noise-tolerance", "1e-3"], "apply only to --noise lanczos"),
+        (["--thermal", "--noise-max-iterations", "20"], "apply only to --noise lanczos"),
+        (["--noise", "lanczos"], "--noise lanczos needs --thermal"),
+    ],
+)
+def test_noise_options_that_mean_nothing_are_refused_before_any_run(flags, message, tmp_path, capsys):
+    from rodsde._cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", "--bonds", "4", "--out", str(out), "--quiet", *flags]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rodsde run: error: ") and message in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.slow  # compiles a thermal step
+def test_cli_thermal_run_with_lanczos_noise_records_it(tmp_path):
+    from rodsde._cli import main
+
+    out = tmp_path / "run"
+    flags = ["--bonds", "6", "--thermal", "--scheme", "explicit", "--t-end", "0.002"]
+    flags += ["--chunks", "1", "--saves-per-chunk", "1", "--out", str(out), "--quiet"]
+    noise = ["--noise", "lanczos", "--noise-tolerance", "1e-3", "--noise-max-iterations", "12"]
+    assert main(["run", *flags, *noise]) == 0
+    ds = rs.open_results(out / "results.nc")
+    assert ds.attrs["noise_method"] == "lanczos"
+    assert ds.attrs["noise_tolerance"] == 1e-3 and ds.attrs["noise_max_iterations"] == 12
+    assert np.all(np.isfinite(ds["positions"].values))
+    # a run is not resumed with another noise method
+    assert main(["run", *flags, "--resume"]) == 1
