@@ -149,7 +149,9 @@ def test_noise_options_parse_and_bad_values_are_refused_in_one_line(capsys):
         (["--noise", "lanczos"], "--noise lanczos needs --thermal"),
     ],
 )
-def test_noise_options_that_mean_nothing_are_refused_before_any_run(flags, message, tmp_path, capsys):
+def test_noise_options_that_mean_nothing_are_refused_before_any_run(
+    flags, message, tmp_path, capsys
+):
     from rodsde._cli import main
 
     out = tmp_path / "out"
