@@ -67,13 +67,33 @@ def _analysis_rod(rod: Rod) -> Rod:
 _NEWTON_ITERATIONS = 8
 
 
+def _tridiagonal_jacobian(residual, psi):
+    # On the straight shape a twist angle acts only on its own bond and its two
+    # neighbours (the twist strains of its two joints; no force, so no velocity), so
+    # the Jacobian is tridiagonal and three products with the columns of every third
+    # bond give all of it: 3 instead of N - 1 forward passes.
+    n = psi.shape[0]
+    k = np.arange(n)
+    colour = k % 3
+    seeds = jnp.asarray((colour[None, :] == np.arange(3)[:, None]).astype(float))
+    _, cols = jax.vmap(lambda v: jax.jvp(residual, (psi,), (v,)))(seeds)
+    # entry (i, j), |i - j| <= 1, sits in row i of the product of colour j % 3
+    rows = np.concatenate([k, k[1:], k[:-1]])
+    columns = np.concatenate([k, k[:-1], k[1:]])
+    values = cols[colour[columns], rows]
+    return jnp.zeros((n, n), psi.dtype).at[rows, columns].set(values)
+
+
 @eqx.filter_jit
 def twirling_fixed_point(rod: Rod) -> Float[Array, " state"]:
     """The twirling state as a root of the co-rotating drift: Newton from the analytic
     linear twist profile (the straight shape is exact by symmetry), a fixed 8
     iterations. The profile is within round-off of the root for a uniform rod, and
     Newton converges quadratically from it, so 8 iterations reach round-off whenever
-    the start is within the basin; a stopping test at round-off level never fires."""
+    the start is within the basin; a stopping test at round-off level never fires.
+    The Jacobian of the twist residual on the straight shape is tridiagonal and is
+    built from three forward passes (were a coupling wider, the iteration would
+    still converge from round-off, linearly)."""
     y0 = twirling_state(rod)
     idx = 3 * rod.n_beads + np.arange(1, rod.n_bonds)
 
@@ -81,7 +101,7 @@ def twirling_fixed_point(rod: Rod) -> Float[Array, " state"]:
         return rod.drift(0.0, y0.at[idx].set(psi))[idx]
 
     def newton(_, psi):
-        return psi - jnp.linalg.solve(jax.jacfwd(residual)(psi), residual(psi))
+        return psi - jnp.linalg.solve(_tridiagonal_jacobian(residual, psi), residual(psi))
 
     return y0.at[idx].set(jax.lax.fori_loop(0, _NEWTON_ITERATIONS, newton, y0[idx]))
 
@@ -140,37 +160,46 @@ class CriticalPoint:
         return self.omega_c / self.omega_c_theory
 
 
-def _bracket(f, guess):
-    lo, hi = 0.5 * guess, 1.5 * guess
+def _bracket(f, guess, width=0.5):
+    lo, hi = (1 - width) * guess, (1 + width) * guess
     for _ in range(20):
         if f(lo) < 0 < f(hi):
             return lo, hi
+        step = hi - lo  # move past the end that failed, by twice the width
         if f(lo) >= 0:
-            lo, hi = lo / 2, lo
+            lo, hi = max(lo - 2 * step, lo / 2), lo
         else:
-            lo, hi = hi, hi * 2
+            lo, hi = hi, min(hi + 2 * step, 2 * hi)
     raise RuntimeError("could not bracket the critical frequency")
 
 
-def _critical_point(rod: Rod, rtol: float) -> CriticalPoint:
+def _critical_point(rod: Rod, rtol: float, guess: float | None = None) -> CriticalPoint:
     _check(rod)
     from ._units import critical_frequency_theory
 
-    guess = critical_frequency_theory(
+    theory = critical_frequency_theory(
         rod.n_bonds,
         float(rod.bend_modulus) / rod.n_bonds,
         float(rod.rotational_mobility),
     )
+    if guess is not None and not (np.isfinite(guess) and guess > 0):
+        raise ValueError(f"guess must be a finite omega_c > 0 (1/tau0), got {guess!r}.")
+    seen = {}  # each spectrum is one dense Jacobian and eigensolve: never twice
 
-    def real_part(omega):
-        return growth_rate(rod, omega)[0]
+    def rate(omega):
+        if omega not in seen:
+            seen[omega] = growth_rate(rod, omega)
+        return seen[omega]
 
-    lo, hi = _bracket(real_part, guess)
-    tol = rtol * guess
-    omega_c = scipy.optimize.brentq(real_part, lo, hi, xtol=tol, rtol=4 * np.finfo(float).eps)
-    gamma, chi = growth_rate(rod, omega_c)
+    lo, hi = _bracket(lambda w: rate(w)[0], theory if guess is None else guess,
+                      0.5 if guess is None else 0.02)  # fmt: skip
+    tol = rtol * theory
+    omega_c = scipy.optimize.brentq(
+        lambda w: rate(w)[0], lo, hi, xtol=tol, rtol=4 * np.finfo(float).eps
+    )
+    gamma, chi = rate(omega_c)
     return CriticalPoint(
-        omega_c=omega_c, chi_c=chi, tolerance=tol, residual=gamma, omega_c_theory=guess
+        omega_c=omega_c, chi_c=chi, tolerance=tol, residual=gamma, omega_c_theory=theory
     )
 
 
@@ -226,14 +255,21 @@ def _eig_left_right(a):
     return ev, left[:, order], right
 
 
-def critical_frequency(rod: Rod, rtol: float = 1e-10) -> CriticalPoint:
+def critical_frequency(
+    rod: Rod, rtol: float = 1e-10, *, guess: float | None = None
+) -> CriticalPoint:
     """omega_c of `rod` (its drive frequency is ignored): where the leading Hopf pair of
     the twirling state crosses zero, by Brent's method to `rtol` relative to eq. (6).
+
+    Each evaluation is a dense Jacobian and its eigenvalues, O(N^3): the root is first
+    bracketed from eq. (6) by +-50 %, or with `guess` (an estimate of omega_c in
+    1/tau0, e.g. from a shorter rod) by +-2 %, widened until it changes sign, which
+    saves a few evaluations for a long rod.
 
     `critical_frequency_value(rod)` is the differentiable form (`jax.grad` with respect
     to any array field of `rod`, e.g. the twist modulus), not jittable.
     """
-    return _critical_point(rod, rtol)
+    return _critical_point(rod, rtol, guess)
 
 
 def critical_frequency_value(rod: Rod, rtol: float = 1e-10) -> Float[Array, ""]:

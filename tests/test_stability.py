@@ -1,5 +1,6 @@
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -89,3 +90,42 @@ def test_stability_refuses_unsupported_setups():
         rs.critical_frequency(rs.Rod.from_reduced(params, base="axial"))
     with pytest.raises(ValueError, match="intrinsic_strain"):
         rs.critical_frequency(rs.Rod.from_reduced(params, intrinsic_strain=(0.1, 0.0, 0.0)))
+    for guess in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match=r"^guess must be a finite omega_c > 0"):
+            rs.critical_frequency(rs.Rod.from_reduced(params), guess=guess)
+
+
+def test_critical_frequency_from_a_guess_is_the_same_root():
+    # A guess only moves the first bracket (+-2 %, widened until it changes sign), on
+    # either side of the root and even outside that first bracket.
+    rod, _ = _rod(10)
+    omega_c = rs.critical_frequency(rod).omega_c
+    for factor in (0.9, 0.99, 1.01, 1.3):
+        cp = rs.critical_frequency(rod, guess=factor * omega_c)
+        assert cp.omega_c == pytest.approx(omega_c, rel=1e-9)
+        assert abs(cp.residual) < 1e-6 * cp.chi_c
+
+
+@pytest.mark.slow  # two dense Jacobians, eagerly
+def test_twist_jacobian_on_the_straight_shape_is_tridiagonal():
+    # twirling_fixed_point builds it from three forward passes, which is exact only if
+    # no twist angle reaches beyond its neighbours (off the root, both mobilities).
+    from rodsde._stability import _analysis_rod, _tridiagonal_jacobian
+
+    for hydro in (True, False):
+        rod = _analysis_rod(_rod(7, hydro=hydro)[0])
+        y0 = rs.twirling_state(rod)
+        idx = 3 * rod.n_beads + np.arange(1, rod.n_bonds)
+        y0 = y0.at[idx].add(0.01 * jnp.sin(jnp.arange(len(idx), dtype=float)))
+
+        def residual(psi, rod=rod, y0=y0, idx=idx):
+            return rod.drift(0.0, y0.at[idx].set(psi))[idx]
+
+        full = jax.jacfwd(residual)(y0[idx])
+        assert float(jnp.max(jnp.abs(jnp.diagonal(full, 1)))) > 0  # the coupling is there
+        np.testing.assert_allclose(
+            _tridiagonal_jacobian(residual, y0[idx]),
+            full,
+            rtol=0,
+            atol=1e-12 * float(jnp.max(jnp.abs(full))),
+        )
