@@ -147,8 +147,9 @@ def _unstable(ev, tol) -> tuple[int, int]:
 
 
 class _Continuer:
-    def __init__(self, problem: _Problem, template, *, name, bounds, min_radius, tol):
+    def __init__(self, problem: _Problem, template, *, name, bounds, min_radius, tol, stop_on=()):
         self.problem, self.template, self.name = problem, template, name
+        self.stop_on = tuple(stop_on)
         self.scale = metric(problem)
         self.bounds = bounds
         self.min_radius = min_radius
@@ -223,7 +224,12 @@ class _Continuer:
                 continue
             points.append(new)
             if detect:
-                events.extend(self.detect(here, new, self.offset + len(points) - 2, ds))
+                found = self.detect(here, new, self.offset + len(points) - 2, ds)
+                events.extend(found)
+                ends = [e.kind for e in found if e.kind in self.stop_on]
+                if ends:
+                    stop = ends[0]
+                    break
             reason = self.outside(new.u)
             if reason:
                 stop = reason
@@ -375,6 +381,7 @@ def continuation(
     max_points: int = 200,
     min_radius: float | None = None,
     detect: bool = True,
+    stop_on: tuple[str, ...] = (),
     name: str = "branch",
     tol: float = 1e-10,
 ) -> Branch:
@@ -396,6 +403,9 @@ def continuation(
     - `max_points`: points at most. `min_radius`: a whirling branch ends where R/L
       falls below it (it has reached a Hopf point).
     - `detect`: look for folds, Hopf and branch points (and refine them).
+    - `stop_on`: kinds of `BifurcationPoint` (`"fold"`, `"hopf"`, `"torus"`,
+      `"branch_point"`) at which the branch ends, its `stop` then that kind: e.g.
+      `("fold",)` to find where a branch turns back without following it further.
     - `name`: the branch's name in its `BifurcationPoint`s.
     - `tol`: Newton's stopping test on the scaled step.
 
@@ -411,12 +421,19 @@ def continuation(
     y0 = np.asarray(y0, dtype=float)
     if y0.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
+    kinds = ("fold", "hopf", "torus", "branch_point")
+    if isinstance(stop_on, str) or not all(k in kinds for k in stop_on):
+        raise ValueError(f"stop_on must be a tuple of {', '.join(kinds)}, got {stop_on!r}.")
+    if stop_on and not detect:
+        raise ValueError("stop_on needs detect=True: bifurcations are found by detection.")
     rotating = chi0 is not None
     problem = _Problem(rod, parameter, rotating=rotating)
     p0 = float(parameter.value(rod))
     if not bounds[0] <= p0 <= bounds[1]:
         raise ValueError(f"{parameter.name} = {p0:g} of the rod must lie within bounds {bounds}.")
-    continuer = _Continuer(problem, y0, name=name, bounds=bounds, min_radius=min_radius, tol=tol)
+    continuer = _Continuer(
+        problem, y0, name=name, bounds=bounds, min_radius=min_radius, tol=tol, stop_on=stop_on
+    )
     u = problem.canonical(problem.pack(y0, chi0 or 0.0, 0.0, p0), y0)
     fixed = np.zeros(problem.size)
     fixed[-1] = 1.0

@@ -173,6 +173,22 @@ def test_continuation_is_reversible(diagram):
         np.testing.assert_allclose(re.y, down.ys[k], atol=1e-8 * N)
 
 
+def test_branch_stops_at_its_first_fold(diagram):
+    # Down the overwhirled branch from 1.2 omega_c with stop_on=("fold",): it ends just
+    # past the fold of the whole diagram's whirling branch, found again to 1e-7.
+    _, d = diagram
+    (fold,) = d.whirling.folds()
+    rod, y, chi = _point(d.whirling, _stable_point_near(d.whirling, 1.2 * 2670.0))
+    bounds = (0.5 * 2670.0, 1.25 * 2670.0)
+    down = rs.continuation(rod, y, chi0=chi, bounds=bounds, direction=-1, stop_on=("fold",))
+    assert down.stop == "fold"
+    (again,) = down.folds()
+    assert again.refined and again.parameter == pytest.approx(fold.parameter, rel=1e-7)
+    assert again.chi == pytest.approx(fold.chi, rel=1e-5)
+    # every point but the last is on the stable side of the fold
+    assert np.all(down.stable[:-1]) and not down.stable[-1]
+
+
 def test_bad_input_is_refused_with_one_line():
     rod, params = _rod()
     y = np.asarray(rs.twirling_state(rod))
@@ -195,6 +211,11 @@ def test_bad_input_is_refused_with_one_line():
                 _rod(intrinsic_strain=(0.1, 0.0, 0.0))[0], y, bounds=(0.0, 1e4)
             ),
             "intrinsic_strain",
+        ),
+        (lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), stop_on=("cusp",)), "stop_on"),
+        (
+            lambda: rs.continuation(rod, y, bounds=(0.0, 1e4), stop_on=("fold",), detect=False),
+            "stop_on",
         ),
         (lambda: rs.bifurcation_diagram(rod, bounds=(1.0, np.nan)), "bounds"),
         (lambda: rs.bifurcation_diagram(rod, parameter=rs.TwistRatio()), "bounds"),
