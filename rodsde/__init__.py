@@ -159,6 +159,7 @@ from ._relative_equilibrium import (
     relative_equilibrium as relative_equilibrium,
     RelativeEquilibrium as RelativeEquilibrium,
 )
+from ._resample import resample_state as resample_state
 from ._rod import Rod as Rod
 from ._run import (
     choose_thermal_step as choose_thermal_step,
