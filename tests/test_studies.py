@@ -24,13 +24,22 @@ def test_fig1_time_evolution_quick(tmp_path):
 
 @pytest.mark.slow  # about a minute on two cores
 def test_omega_c_convergence_quick(tmp_path):
-    rows = load_study("omega_c_convergence").run(quick=True, out=str(tmp_path))["rows"]
+    s = load_study("omega_c_convergence").run(quick=True, out=str(tmp_path))
+    rows = s["rows"]
     for hydro in (True, False):
         ratios = [r["ratio"] for r in rows if r["hydrodynamics"] == hydro]
-        assert all(np.isfinite(ratios))
+        assert ratios and all(np.isfinite(ratios))
     # with hydrodynamics the bead model approaches eq. (6) as N grows
     hydro = [r["ratio"] for r in rows if r["hydrodynamics"]]
     assert abs(hydro[-1] - 1) < abs(hydro[0] - 1)
+    # the overwhirled state at 1.2 omega_c: a stable relative equilibrium at N = 10
+    # (from the diagram) and at N = 14 (resampled from N = 10), whose chi / omega_c falls
+    # with N; its fold lies below the Hopf point (a bistable window)
+    w10, w14 = s["overwhirled"]
+    assert w10["stable"] and w14["stable"] and max(w10["residual"], w14["residual"]) < 1e-8
+    assert w14["chi_over_omega_c"] < w10["chi_over_omega_c"]
+    assert w10["fold_refined"] and 0.5 < w10["omega_fold_over_omega_c"] < hydro[-1]
+    assert (tmp_path / "omega_c_convergence.png").exists()
 
 
 def test_fig2a_growth_rate_quick(tmp_path):
