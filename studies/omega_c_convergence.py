@@ -51,6 +51,21 @@ def critical(n, hydro, guess_ratio=None):
                 wall_s=time.perf_counter() - tick)  # fmt: skip
 
 
+def _resampled(rod, n, previous):
+    """Newton from the previous size's state resampled, with chi ~ N^-2 (chi / omega_c ~
+    1/N, as measured); if it fails, through the size halfway (geometric mean)."""
+    m, last = previous
+    try:
+        return rs.relative_equilibrium(rod, rs.resample_state(last.y, rod), last.chi * (m / n) ** 2)
+    except RuntimeError:
+        mid = round((m * n) ** 0.5)
+        if mid in (m, n):
+            raise
+        print(f"  N = {n}: Newton failed from N = {m}, going through N = {mid}", flush=True)
+        between = rs.Rod.from_reduced(rs.ReducedParameters.from_omega_ratio(mid, 1e3, OMEGA))
+        return _resampled(rod, n, (mid, _resampled(between, mid, previous)))
+
+
 def overwhirled(n, previous):
     """The overwhirled relative equilibrium at OMEGA, and its fold if n <= FOLD_UP_TO."""
     tick = time.perf_counter()
@@ -61,11 +76,9 @@ def overwhirled(n, previous):
         w = rs.bifurcation_diagram(rod, bounds=bounds).whirling
         upper = np.flatnonzero((np.arange(len(w)) > w.folds()[0].index) & w.stable)
         i = upper[np.argmin(np.abs(w.values[upper] - OMEGA * oc))]
-        y0, chi0 = w.ys[i], w.chi[i]
-    else:  # chi ~ (a/L)^2 omega_c at a fixed shape: the paper's estimate
-        (m, last) = previous
-        y0, chi0 = rs.resample_state(last.y, rod), last.chi * (m / n) ** 2
-    re = rs.relative_equilibrium(rod, y0, chi0)
+        re = rs.relative_equilibrium(rod, w.ys[i], w.chi[i])
+    else:
+        re = _resampled(rod, n, previous)
     row = dict(n_bonds=n, chi=re.chi, chi_over_omega_c=re.chi / oc, stable=re.stable,
                end_radius_over_length=re.end_radius / n, base_torque=re.base_torque,
                newton_iterations=re.iterations, residual=re.residual)  # fmt: skip
@@ -89,7 +102,11 @@ def run(quick: bool, out: str) -> dict:
         rows.append(critical(n, True, guess))
         print(rows[-1], flush=True)
     for n in [10, 14] if quick else sizes:
-        previous, row = overwhirled(n, previous)
+        try:
+            previous, row = overwhirled(n, previous)
+        except RuntimeError as err:  # Newton failed even through the sizes between
+            print(f"N = {n}: {err}", flush=True)
+            break
         whirl.append(row)
         print(row, flush=True)
     for n in free:
