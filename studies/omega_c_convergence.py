@@ -32,6 +32,7 @@ import time
 
 import _common
 import numpy as np
+import scipy.optimize
 
 import rodsde as rs
 
@@ -53,7 +54,8 @@ def critical(n, hydro, guess_ratio=None):
 
 def _resampled(rod, n, previous):
     """Newton from the previous size's state resampled, with chi ~ N^-2 (chi / omega_c ~
-    1/N, as measured); if it fails, through the size halfway (geometric mean)."""
+    1/N, as at small N; it steepens towards N^-2 at large N, where this guess is too
+    high); if it fails, through the size halfway (geometric mean)."""
     m, last = previous
     try:
         return rs.relative_equilibrium(rod, rs.resample_state(last.y, rod), last.chi * (m / n) ** 2)
@@ -117,17 +119,20 @@ def run(quick: bool, out: str) -> dict:
 
 
 def fits(rows, whirl):
-    """ratio = r_inf + b / N and chi/omega_c = c N^-p on the sizes N >= 60."""
+    """ratio = r_inf + b N^-p (Rotne-Prager) and chi/omega_c ~ N^chi_exponent, N >= 60."""
     big = [r for r in rows if r["hydrodynamics"] and r["n_bonds"] >= 60]
     out = {}
-    if len(big) >= 3:
-        b, r_inf = np.polyfit([1 / r["n_bonds"] for r in big], [r["ratio"] for r in big], 1)
-        out.update(ratio_limit=r_inf, ratio_over_n=b)
+    if len(big) >= 4:
+        n, ratio = (np.array([r[k] for r in big], float) for k in ("n_bonds", "ratio"))
+        (r_inf, b, p), _ = scipy.optimize.curve_fit(
+            lambda n, r_inf, b, p: r_inf + b * n**-p, n, ratio, p0=(ratio[-1], 1.0, 1.5)
+        )
+        out.update(ratio_limit=float(r_inf), ratio_coefficient=float(b), ratio_exponent=float(p))
     w = [r for r in whirl if r["n_bonds"] >= 60]
     if len(w) >= 3:
         slope, _ = np.polyfit(np.log([r["n_bonds"] for r in w]),
                               np.log([r["chi_over_omega_c"] for r in w]), 1)  # fmt: skip
-        out["chi_exponent"] = slope
+        out["chi_exponent"] = float(slope)
     return out
 
 
