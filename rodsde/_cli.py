@@ -716,7 +716,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         if hasattr(args, "bonds"):
-            check_memory(args.bonds)  # before any JAX work
+            # Before any JAX work; only an explicit thermal run with the Krylov noise
+            # forms no dense matrix (as `simulate` checks it).
+            matrix_free = (
+                getattr(args, "thermal", False)
+                and getattr(args, "scheme", None) == "explicit"
+                and getattr(args, "noise", None) == "lanczos"
+            )
+            check_memory(args.bonds, dense=not matrix_free)
         _enable_compilation_cache()
         with _without_loader_noise():
             if args.command == "sweep":

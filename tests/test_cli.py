@@ -77,6 +77,29 @@ def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "flags, dense",
+    [
+        ([], True),
+        (["--thermal"], True),
+        (["--thermal", "--noise", "lanczos"], True),
+        (["--thermal", "--scheme", "explicit", "--noise", "lanczos"], False),
+    ],
+)
+def test_cli_counts_dense_matrices_only_for_runs_that_form_them(flags, dense, monkeypatch):
+    import rodsde._cli as cli
+
+    seen = []
+
+    def refuse(n_bonds, available=None, *, dense=True):
+        seen.append((n_bonds, dense))
+        raise ValueError("refused here")
+
+    monkeypatch.setattr(cli, "check_memory", refuse)
+    assert cli.main(["run", "--bonds", "12", *flags]) == 1
+    assert seen == [(12, dense)]
+
+
 def test_cache_loader_noise_is_dropped_and_other_lines_pass(capfd):
     from rodsde._cli import _without_loader_noise
 
