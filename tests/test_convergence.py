@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 import rodsde as rs
 
@@ -16,6 +17,7 @@ def test_log_slope_recovers_a_power_law():
     np.testing.assert_allclose(rs.log_slope(dts, errors), p, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_free_draining_rod_converges_at_order_one_on_common_paths():
     # Free draining, the noise is additive, so Euler-Maruyama's strong order is 1: halving
     # dt halves the error (measured: 2.4, 1.8 and 2.1 for the positions, twists and the

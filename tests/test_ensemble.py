@@ -19,6 +19,7 @@ def _members(steps=(40, 40, 20)):
     ]
 
 
+@pytest.mark.slow
 def test_members_are_their_own_thermal_solves():
     # Three members in two slots: the third starts in the slot the first one to finish
     # frees. Each member, over two chunks, is the thermal solve of its own rod and key:

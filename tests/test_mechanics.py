@@ -19,6 +19,7 @@ def _bent_chain(key, frame):
     return rod, r, theta
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frame", FRAMES)
 def test_forces_are_the_variation_at_fixed_material_frames(getkey, frame):
     # Eq. (5a): f_j = -dE/dr_j|_theta + sum_k dE/dtheta_k b_k . dn_k/dr_j, the gradient

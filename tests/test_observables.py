@@ -83,6 +83,7 @@ def _along_the_drift(rod, y, h):
     return rs.crankshaft_frequency(rod, 0.0, y), rs.base_velocity(rod, 0.0, y), back, forward
 
 
+@pytest.mark.slow
 def test_crankshaft_frequency_and_base_velocity_are_rates_along_the_drift(whirled):
     # chi = d(end azimuth)/dt and V_par = d(x_base)/dt along the bead velocities, by
     # centred differences to O(h^2) (h = 1e-5 tau0: relative error ~1e-8); the same values

@@ -82,6 +82,7 @@ def test_resume_refuses_other_parameters(tmp_path):
         )
 
 
+@pytest.mark.slow
 def test_memory_check_knows_which_runs_form_dense_matrices(tmp_path, monkeypatch):
     # With room for the pair arrays of N = 4 but not its dense matrices: the explicit
     # thermal scheme runs with Lanczos noise, not with Cholesky noise or the implicit
@@ -101,6 +102,7 @@ def test_memory_check_knows_which_runs_form_dense_matrices(tmp_path, monkeypatch
     assert ds.attrs["noise_method"] == "lanczos" and len(ds["time"]) == 1
 
 
+@pytest.mark.slow
 def test_failed_chunk_keeps_frames(tmp_path):
     # The second chunk's solve fails after its first frames (faked on the real solve, so
     # that nothing new is compiled): every frame before the failure stays in the file.

@@ -164,6 +164,7 @@ class _ScaledDrift(rs.AbstractRodDrift):
         return self.scale * self.drift.stiff_jacobian(t, y, args, dense)
 
 
+@pytest.mark.slow
 def test_solvers_step_the_drift_they_are_given():
     # The position update is linear in the drift: with the same noise, doubling the
     # drift moves the beads by as much again as the rod's own drift does.

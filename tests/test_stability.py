@@ -52,6 +52,7 @@ def test_critical_frequency_matches_slender_body_theory():
     assert cp.ratio == pytest.approx(cp.omega_c / p30.omega_c_theory, rel=1e-14)
 
 
+@pytest.mark.slow
 def test_critical_frequency_independent_of_twist_rigidity():
     # omega_c ~ mu_r A / L^2 does not depend on C (the paper's scaling argument).
     a = rs.critical_frequency(_rod(10, twist_ratio=1.0)[0]).omega_c

@@ -203,6 +203,7 @@ def test_the_lock_is_held_by_one_holder_at_a_time(tmp_path):
         assert os.path.exists(tmp_path / "new" / "s.zarr.lock")
 
 
+@pytest.mark.slow
 def test_a_store_another_process_writes_is_refused_with_one_line(tmp_path):
     spec_path = tmp_path / "sweep.toml"
     spec_path.write_text(SPEC_TEXT)
