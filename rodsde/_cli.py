@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
-from ._memory import check_memory
+from ._memory import check_memory, forms_dense_matrices
 
 
 DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
@@ -541,8 +541,7 @@ def _run(args) -> int:
     params = point.reduced()
     physical = params.to_physical(args.bead_diameter, args.viscosity, args.thermal_energy)
     rod = point.rod()
-    if not isinstance(noise, rs.CholeskyNoise):  # recorded in the results file
-        rod = eqx.tree_at(lambda r: r.noise, rod, noise)
+    rod = eqx.tree_at(lambda r: r.noise, rod, noise)  # recorded in the results file
     y0 = point.initial_state(rod)
     config = rs.RunConfig(
         t_end=args.t_end,
@@ -716,14 +715,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         if hasattr(args, "bonds"):
-            # Before any JAX work; only an explicit thermal run with the Krylov noise
-            # forms no dense matrix (as `simulate` checks it).
-            matrix_free = (
-                getattr(args, "thermal", False)
-                and getattr(args, "scheme", None) == "explicit"
-                and getattr(args, "noise", None) == "lanczos"
-            )
-            check_memory(args.bonds, dense=not matrix_free)
+            dense = True  # checked before any JAX work, as `simulate` checks it
+            if args.command == "run":
+                dense = forms_dense_matrices(args.thermal, args.scheme, _noise(args))
+            check_memory(args.bonds, dense=dense)
         _enable_compilation_cache()
         with _without_loader_noise():
             if args.command == "sweep":

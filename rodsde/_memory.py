@@ -20,7 +20,7 @@ import os
 from ._mobility import BLOCKED_FROM, ROWS_PER_BLOCK
 
 
-__all__ = ["check_memory"]
+__all__ = ["check_memory", "forms_dense_matrices"]
 
 _MATRICES = 12  # dense 3(N+1) x 3(N+1) float64 matrices alive at the peak
 # Alive at the peak of a matrix-free step: `_BLOCK_ARRAYS` (rows, N+1) float64 arrays of
@@ -89,6 +89,13 @@ def _format_bytes(count: int) -> str:
             break
         n /= 1024
     return f"{n:.1f} {unit}" if n < 10 else f"{n:.0f} {unit}"
+
+
+def forms_dense_matrices(thermal: bool, scheme: str, noise) -> bool:
+    """Whether a run forms dense 3(N+1) x 3(N+1) matrices: all but an explicit thermal
+    run (`scheme="explicit"`) with a matrix-free noise method (`noise.dense` false); the
+    implicit scheme and the deterministic solver factorise dense Jacobians."""
+    return not (thermal and scheme == "explicit") or bool(noise.dense)
 
 
 def check_memory(n_bonds: int, available: int | None = None, *, dense: bool = True) -> int:

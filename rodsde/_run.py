@@ -14,7 +14,7 @@ import xarray as xr
 
 from ._follow import follow, StopRule, TURN_WHEN
 from ._io import open_results, ResultsFile
-from ._memory import check_memory
+from ._memory import check_memory, forms_dense_matrices
 from ._rod import Rod
 from ._shapes import twirling_state
 from ._solve import max_stable_step
@@ -262,11 +262,7 @@ def simulate(
     if y0.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
     attrs = dict(attrs or {})
-    # Only the explicit thermal scheme with a matrix-free noise forms no dense matrix
-    # (the implicit scheme and the deterministic solver factorise dense Jacobians).
-    check_memory(
-        rod.n_bonds, dense=not (thermal and config.scheme == "explicit") or rod.noise.dense
-    )
+    check_memory(rod.n_bonds, dense=forms_dense_matrices(thermal, config.scheme, rod.noise))
     results = ResultsFile(path)
     chunk_time = config.t_end / config.chunks
     meta = dict(
