@@ -13,8 +13,10 @@ import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
 from ._brownian import StepBrownianPath
+from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
+from ._saves import TimedSaves, wrap_angle
 from ._solvers import GeometricEulerMaruyama
 from ._terms import RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
 
@@ -72,35 +74,6 @@ def _end_azimuth(rod: Rod):
     """Azimuth of the free end, atan2(z, y), as a `SubSaveAt` function."""
     k = 3 * (rod.n_beads - 1)
     return lambda t, y, args: jnp.arctan2(y[k + 2], y[k + 1])
-
-
-def _wrap(angle):
-    return jnp.mod(angle + jnp.pi, 2 * jnp.pi) - jnp.pi
-
-
-def accumulated_azimuth(
-    az0: Float[Array, ""],
-    step_ts: Float[Array, " steps"],
-    step_az: Float[Array, " steps"],
-    ts: Float[Array, " times"],
-    az: Float[Array, " times"],
-) -> Float[Array, " times"]:
-    """Unwrapped azimuth at the save times `ts`, from the wrapped azimuth `step_az` at the
-    end of every solver step (`step_ts`, padded with inf after the last step) and the
-    wrapped azimuth `az` at the save times; `az0` at the start.
-
-    Each increment is taken between consecutive steps (or from the last step before a
-    save time), where it is small, so no multiple of 2 pi is lost."""
-    done = jnp.isfinite(step_ts)
-    previous = jnp.concatenate([az0[None], step_az[:-1]])
-    increments = jnp.where(done, _wrap(step_az - previous), 0.0)
-    unwrapped = az0 + jnp.cumsum(increments)
-    last = jnp.searchsorted(jnp.where(done, step_ts, jnp.inf), ts, side="right") - 1
-    before = last >= 0
-    index = jnp.maximum(last, 0)
-    base = jnp.where(before, unwrapped[index], az0)
-    base_raw = jnp.where(before, step_az[index], az0)
-    return base + _wrap(az - base_raw)
 
 
 def _solution(sol, mean_step, end_azimuth):
@@ -197,6 +170,20 @@ def solve_deterministic(
         refusal = turning_frame_refusal(rod)
         if float(rotation) != 0 and refusal is not None:
             raise ValueError(refusal)
+    times = jnp.asarray(ts, dtype=float)
+    if not isinstance(times, jax.core.Tracer):
+        host = np.asarray(times)
+        if host.ndim != 1 or host.size < 2 or not np.all(np.isfinite(host)):
+            raise ValueError(
+                f"ts must be at least two finite save times (tau0), got shape {host.shape}."
+            )
+        if np.any(np.diff(host) < 0) or host[-1] <= host[0]:
+            raise ValueError("ts must be increasing (tau0), with ts[-1] > ts[0].")
+    if dt0 is not None:
+        dt0 = jnp.asarray(dt0, dtype=float)
+        if not isinstance(dt0, jax.core.Tracer):
+            if dt0.shape != () or not (np.isfinite(float(dt0)) and float(dt0) > 0):
+                raise ValueError(f"dt0 must be a finite scalar > 0 (tau0), got {dt0!r}.")
     tolerances = []
     for name, given in (("rtol", rtol), ("atol", atol)):
         value = jnp.asarray(given, dtype=float)
@@ -209,9 +196,9 @@ def solve_deterministic(
     return _solve_deterministic(
         rod,
         jnp.asarray(y0, dtype=float),
-        jnp.asarray(ts, dtype=float),
+        times,
         *tolerances,
-        None if dt0 is None else jnp.asarray(dt0, dtype=float),
+        dt0,
         max_steps,
         default_ode_solver() if solver is None else solver,
         rotation,
@@ -221,31 +208,34 @@ def solve_deterministic(
 @eqx.filter_jit
 def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_rotation):
     azimuth = _end_azimuth(rod)
+    controller = dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4)
+    # Saves and the first step are held by the solver and the controller, not given to
+    # `diffeqsolve`: it checks those at run time, in host callbacks that keep the
+    # program out of the persistent compilation cache.
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_implicit_drift),
-        solver,
+        TimedSaves(solver, ts, lambda y: azimuth(None, y, None)),
         t0=ts[0],
         t1=ts[-1],
-        dt0=dt0,
+        dt0=None,
         y0=y0,
         args=(rod, frame_rotation),
-        saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(steps=True, fn=azimuth)]),
-        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4),
+        saveat=dfx.SaveAt(t1=True, solver_state=True),
+        stepsize_controller=controller if dt0 is None else FirstStep(controller, dt0),
         max_steps=max_steps,
         throw=False,
     )
-    (save_ts, step_ts), (save_ys, step_az) = sol.ts, sol.ys
+    saved = sol.solver_state[1]
     # diffrax does not report the final step size; estimate it from the step count.
     span = ts[-1] - ts[0]
     mean_step = span / jnp.maximum(sol.stats["num_accepted_steps"], 1)
-    # The solver's states are in the turning frame: accumulate the end azimuth there,
-    # where it changes slowly, then add the frame's own turn.
-    turn = frame_rotation * (save_ts - ts[0])
-    az_frame = jax.vmap(lambda y: azimuth(None, y, None))(save_ys)
-    end_azimuth = (
-        accumulated_azimuth(azimuth(None, y0, None), step_ts, step_az, save_ts, az_frame) + turn
-    )
-    ys = _rotate_about_x(rod, save_ys, turn)
+    # The solver's states are in the turning frame: the end azimuth is accumulated there,
+    # where it changes slowly; then the frame's own turn is added.
+    reached = jnp.arange(ts.shape[0]) < saved.index
+    save_ts = jnp.where(reached, ts, jnp.inf)
+    turn = frame_rotation * (ts - ts[0])
+    end_azimuth = saved.angle + turn
+    ys = _rotate_about_x(rod, saved.ys, turn)
     sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, ys))
     return _solution(sol, mean_step, end_azimuth)
 
@@ -308,7 +298,7 @@ def solve_thermal(
     # fraction of a bond), so the accumulated angle keeps every turn the end made.
     az0 = azimuth(None, y0, None)
     previous = jnp.concatenate([az0[None], step_az[:-1]])
-    unwrapped = az0 + jnp.cumsum(_wrap(step_az - previous))
+    unwrapped = az0 + jnp.cumsum(wrap_angle(step_az - previous))
     end_azimuth = unwrapped[save_every - 1 :: save_every][:n_save]
     save_ts = t0 + dt * save_ts[:n_save]
     sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, save_ys[:n_save]))
