@@ -133,7 +133,7 @@ def solve_deterministic(
     *,
     rtol: Float[ArrayLike, ""] = 1e-6,
     atol: Float[ArrayLike, ""] = 1e-6,
-    dt0: Float[Array, ""] | None = None,
+    dt0: Float[ArrayLike, ""] | None = None,
     max_steps: int = 200_000,
     solver: dfx.AbstractSolver | None = None,
     frame_rotation: Float[ArrayLike, ""] = 0.0,

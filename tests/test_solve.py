@@ -85,3 +85,33 @@ def test_bad_tolerance_is_refused(name, value):
     rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
     with pytest.raises(ValueError, match=f"{name} must be a finite scalar > 0"):
         rs.solve_deterministic(rod, rs.straight(rod), jnp.array([0.0, 1.0]), **{name: value})
+
+
+def test_zero_temperature_solve_holds_no_host_callback():
+    # A host callback (a run-time check) keeps a program out of JAX's persistent
+    # compilation cache; the solve saves and starts without Diffrax's checks.
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+
+    def solve(y0, ts, dt0, rotation):
+        return rs.solve_deterministic(rod, y0, ts, dt0=dt0, frame_rotation=rotation)
+
+    args = (rs.arc(rod, 0.3), jnp.linspace(0.0, 0.5, 3), jnp.asarray(1e-3), jnp.asarray(0.5))
+    assert "callback" not in str(jax.make_jaxpr(solve)(*args))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(ts=jnp.array([0.0, 0.5, 0.4])), "ts must be increasing"),
+        (dict(ts=jnp.array([1.0, 1.0])), "ts must be increasing"),
+        (dict(ts=jnp.array([0.0])), "ts must be at least two finite save times"),
+        (dict(ts=jnp.array([0.0, jnp.nan])), "ts must be at least two finite save times"),
+        (dict(dt0=0.0), "dt0 must be a finite scalar > 0"),
+        (dict(dt0=-1e-3), "dt0 must be a finite scalar > 0"),
+    ],
+)
+def test_bad_save_times_or_first_step_are_refused(kwargs, match):
+    rod = rs.Rod(n_bonds=4, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+    kwargs = dict(dict(ts=jnp.array([0.0, 1.0])), **kwargs)
+    with pytest.raises(ValueError, match=match):
+        rs.solve_deterministic(rod, rs.straight(rod), kwargs.pop("ts"), **kwargs)
