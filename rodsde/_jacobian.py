@@ -23,30 +23,47 @@ from ._rod import Rod
 
 __all__ = ["force_jacobian", "stiff_jacobian", "drift_with_stiff_jacobian"]
 
-# Coordinates more than this many sites apart (bead i at site i, bond k at k + 1/2)
-# never share an energy term, so their force derivatives vanish.
-_REACH = 2.0
-_STRIDE = 5  # > 2 * _REACH: coordinates this far apart can share one probe direction
+def _vertex_forces(rod: Rod, z: Float[Array, "11"]) -> Float[Array, "11"]:
+    """Forces (on beads i-1, i, i+1) and torques (on bonds i-1, i) of the bend and twist
+    energy at interior bead i, from its local coordinates z (those three beads' positions,
+    then theta_{i-1}, theta_i), flattened the same way.
+
+    The bend energy of an isotropic rod without intrinsic curvature is
+    A (1 - t_{i-1} . t_i), whatever the material frames; the twist strain tau changes
+    under a displacement at fixed material frames by kb . (de_{i-1} / |e_{i-1}| +
+    de_i / |e_i|) / 2 with kb = 2 t_{i-1} x t_i / (1 + t_{i-1} . t_i) (the holonomy of
+    the two bonds; Bergou et al. 2008)."""
+    x, theta = z[:9].reshape(3, 3), z[9:]
+    e = x[1:] - x[:-1]
+    length = jnp.linalg.norm(e, axis=-1, keepdims=True)
+    t = e / length
+    reference = rod.frame.reference_twist(t, rod.frame.normals(t))[0]
+    tau = theta[1] - theta[0] + reference - rod.intrinsic_strain[2]
+    c = jnp.sum(t[0] * t[1])
+    kb = 2 * jnp.cross(t[0], t[1]) / (1 + c)
+    # dE/de_k for both bonds: bend, then twist
+    grad = (-rod.bend_modulus * (t[::-1] - c * t) + 0.5 * rod.twist_modulus * tau * kb[None]) / length
+    force = jnp.stack([grad[0], grad[1] - grad[0], -grad[1]])
+    torque = rod.twist_modulus * tau * jnp.array([1.0, -1.0], z.dtype)
+    return jnp.concatenate([force.reshape(-1), torque])
 
 
-def _sites(rod: Rod) -> np.ndarray:
-    beads = np.repeat(np.arange(rod.n_beads, dtype=float), 3)
-    bonds = np.arange(rod.n_bonds, dtype=float) + 0.5
-    return np.concatenate([beads, bonds])
+def _bond_forces(rod: Rod, z: Float[Array, "6"]) -> Float[Array, "6"]:
+    """Stretching forces on the two beads of a bond, from their positions."""
+    e = z[3:] - z[:3]
+    length = jnp.linalg.norm(e)
+    pull = rod.stretch_modulus * (length - 1.0) * e / length
+    return jnp.concatenate([pull, -pull])
 
 
-def _colouring(rod: Rod) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Probe directions (colours x state), the band mask (state x state) and the colour
-    of each coordinate."""
-    sites = _sites(rod)
-    n3 = 3 * rod.n_beads
-    colour = np.empty(rod.state_size, dtype=int)
-    colour[:n3] = (np.arange(rod.n_beads)[:, None] % _STRIDE * 3 + np.arange(3)).ravel()
-    colour[n3:] = 3 * _STRIDE + np.arange(rod.n_bonds) % _STRIDE
-    probes = np.zeros((colour.max() + 1, rod.state_size))
-    probes[colour, np.arange(rod.state_size)] = 1.0
-    band = np.abs(sites[:, None] - sites[None, :]) <= _REACH
-    return probes, band, colour
+def _local_indices(rod: Rod) -> tuple[np.ndarray, np.ndarray]:
+    """State indices of the 11 local coordinates of each interior bead, and of the 6
+    of each bond."""
+    n3, vertices = 3 * rod.n_beads, np.arange(1, rod.n_bonds)
+    beads = 3 * (vertices[:, None] - 1) + np.arange(9)
+    twists = n3 + vertices[:, None] - 1 + np.arange(2)
+    bonds = 3 * np.arange(rod.n_bonds)[:, None] + np.arange(6)
+    return np.concatenate([beads, twists], axis=1), bonds
 
 
 def force_jacobian(
@@ -55,21 +72,29 @@ def force_jacobian(
     """d(F, m)/dy: derivatives of the bead forces (rows 3(N+1), k_BT/a^2) and twist
     torques (rows N, k_BT) with respect to the state.
 
-    By default from 20 JVPs along coloured probe directions (exact when the energy is
-    local, i.e. without intrinsic curvature); `dense=True` uses one JVP per
-    coordinate."""
-
-    def generalised_force(z):
-        r, theta = rod.configuration(t, z)
-        force, torque = rod.total_force(r, theta)
-        return jnp.concatenate([force.reshape(-1), torque])
-
+    By default assembled from the 11 x 11 Jacobians of the closed-form forces of each
+    interior bead's bend and twist energy and the 6 x 6 ones of each bond's stretch,
+    all in one batch: exact for a rod without intrinsic curvature (whose forces are
+    local in the state), where it agrees with `dense=True` to rounding; with intrinsic
+    curvature the curvature's own terms are left out (a relative error of order
+    |Omega^0| a). `dense=True` differentiates the forces of the whole chain, one JVP
+    per coordinate."""
     if dense:
+
+        def generalised_force(z):
+            r, theta = rod.configuration(t, z)
+            force, torque = rod.total_force(r, theta)
+            return jnp.concatenate([force.reshape(-1), torque])
+
         return jax.jacfwd(generalised_force)(y)
-    probes, band, colour = _colouring(rod)
-    _, jvp = jax.linearize(generalised_force, y)
-    compressed = jax.vmap(jvp)(jnp.asarray(probes, y.dtype))  # (colours, state)
-    return jnp.where(band, compressed.T[:, colour], 0.0)
+    r, theta = rod.configuration(t, y)
+    z = jnp.concatenate([r.reshape(-1), theta])
+    vertex, bond = _local_indices(rod)
+    bend_twist = jax.vmap(jax.jacfwd(lambda w: _vertex_forces(rod, w)))(z[vertex])
+    stretch = jax.vmap(jax.jacfwd(lambda w: _bond_forces(rod, w)))(z[bond])
+    out = jnp.zeros((rod.state_size, rod.state_size), z.dtype)
+    out = out.at[vertex[:, :, None], vertex[:, None, :]].add(bend_twist)
+    return out.at[bond[:, :, None], bond[:, None, :]].add(stretch)
 
 
 def stiff_jacobian(
@@ -102,7 +127,7 @@ def drift_with_stiff_jacobian(t, y, rod: Rod, frame_rotation=0.0):
     the x axis, with derivative in `y` given by `stiff_jacobian`.
 
     For the Newton iterations of implicit ODE solvers only: they need the stiff part of
-    the Jacobian, and 20 coloured JVPs cost a quarter of one JVP per coordinate. Not
+    the Jacobian, which `force_jacobian` assembles from closed-form local blocks. Not
     for computing sensitivities (derivatives in t and in the rod are dropped).
 
     The rotating frame is exact for every rod without intrinsic curvature whose

@@ -89,7 +89,8 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     y1 = y0 + (I - dt J)^-1 D, where D is the increment of `GeometricEulerMaruyama`
     (drift, Ito drift, noise and the geometric twist update) and J the stiff part of
     the drift Jacobian at y0 (`drift.stiff_jacobian`; for `RodDrift`,
-    `rodsde.stiff_jacobian`: mobility times the banded force Jacobian, from 20 JVPs).
+    `rodsde.stiff_jacobian`: mobility times the banded force Jacobian, assembled from
+    closed-form local blocks).
     This is one Newton step of drift-implicit Euler-Maruyama:
     strong order 1/2 and weak order 1 like Euler-Maruyama, but a mode of rate lambda is
     multiplied by 1/(1 + lambda dt) per step instead of (1 - lambda dt), so the step is
@@ -107,7 +108,7 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
 
     `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
     energies that are not local along the chain (intrinsic curvature), where the
-    coloured J is an approximation (still consistent, since any J gives a consistent
+    assembled J is an approximation (still consistent, since any J gives a consistent
     scheme).
     """
 

@@ -11,16 +11,31 @@ from .helpers import random_configuration, random_rod
 
 @pytest.mark.parametrize("frame", [rs.TransportFrame(), rs.LabFrame()])
 @pytest.mark.parametrize("base", ["clamped", "axial"])
-def test_coloured_force_jacobian_is_exact_for_a_local_energy(frame, base, getkey):
-    # 20 coloured JVPs reproduce all 4N + 3 columns when no energy term reaches
-    # further than two beads: the compression loses nothing.
-    rod = random_rod(n_bonds=12, base=base, frame=frame)
+@pytest.mark.parametrize("intrinsic_twist", [0.0, 0.3])
+def test_assembled_force_jacobian_is_exact_without_intrinsic_curvature(
+    frame, base, intrinsic_twist, getkey
+):
+    # The closed-form local forces differentiated bead by bead reproduce the Jacobian
+    # of the autodiff forces of the whole chain: without intrinsic curvature nothing is
+    # left out.
+    rod = random_rod(n_bonds=12, base=base, frame=frame, intrinsic_strain=(0.0, 0.0, intrinsic_twist))
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta - rod.drive.phase(0.0))
-    coloured = rs.force_jacobian(rod, 0.0, y)
+    assembled = rs.force_jacobian(rod, 0.0, y)
     dense = rs.force_jacobian(rod, 0.0, y, dense=True)
     scale = float(jnp.max(jnp.abs(dense)))
-    assert float(jnp.max(jnp.abs(coloured - dense))) < 1e-12 * scale
+    assert float(jnp.max(jnp.abs(assembled - dense))) < 1e-12 * scale
+
+
+def test_assembled_force_jacobian_leaves_out_only_the_curvature_terms(getkey):
+    # With intrinsic curvature Omega^0 the bend energy's terms linear in Omega^0 are
+    # left out: a relative error of order |Omega^0| a (here 0.22), below 0.05.
+    rod = random_rod(n_bonds=12, intrinsic_strain=(0.2, -0.1, 0.0))
+    r, theta = random_configuration(rod, getkey())
+    y = rod.pack(r, theta)
+    dense = rs.force_jacobian(rod, 0.0, y, dense=True)
+    error = float(jnp.max(jnp.abs(rs.force_jacobian(rod, 0.0, y) - dense)))
+    assert 1e-6 < error / float(jnp.max(jnp.abs(dense))) < 0.05
 
 
 def test_stiff_jacobian_holds_the_stiff_spectrum(getkey):
