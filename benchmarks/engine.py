@@ -56,6 +56,14 @@ def best(fn, repeats):
     return min(times)
 
 
+def lapack_floor_us(mu, repeats=3):
+    """The floor (us): a LAPACK Cholesky of the mobility `mu` plus one product, best of
+    `repeats` loops of 2000."""
+    v = np.ones(mu.shape[0])
+    loop = lambda: [sl.cholesky(mu, lower=True, check_finite=False) @ v for _ in range(2000)]  # noqa: E731
+    return 1e6 * best(loop, repeats) / 2000
+
+
 def loop_time(f, y0, n, repeats):
     """Wall seconds per evaluation of `f(y)` inside one jitted loop of `n`."""
 
@@ -100,13 +108,7 @@ def main(argv=None):
 
     # Baselines.
     mu = np.asarray(rs.rotne_prager(positions(y0)))
-    v = np.ones(n3)
-    lapack = (
-        best(
-            lambda: [sl.cholesky(mu, lower=True, check_finite=False) @ v for _ in range(2000)], reps
-        )
-        / 2000
-    )
+    lapack = lapack_floor_us(mu, reps) * 1e-6
     model = NumpyModel.from_rod(rod)
     y_np = np.asarray(y0)
     dws = np.sqrt(dt) * np.random.default_rng(0).standard_normal((200, rod.noise_size))

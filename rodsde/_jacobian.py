@@ -23,6 +23,7 @@ from ._rod import Rod
 
 __all__ = ["force_jacobian", "stiff_jacobian", "drift_with_stiff_jacobian"]
 
+
 def _vertex_forces(rod: Rod, z: Float[Array, "11"]) -> Float[Array, "11"]:
     """Forces (on beads i-1, i, i+1) and torques (on bonds i-1, i) of the bend and twist
     energy at interior bead i, from its local coordinates z (those three beads' positions,
@@ -42,7 +43,8 @@ def _vertex_forces(rod: Rod, z: Float[Array, "11"]) -> Float[Array, "11"]:
     c = jnp.sum(t[0] * t[1])
     kb = 2 * jnp.cross(t[0], t[1]) / (1 + c)
     # dE/de_k for both bonds: bend, then twist
-    grad = (-rod.bend_modulus * (t[::-1] - c * t) + 0.5 * rod.twist_modulus * tau * kb[None]) / length
+    bend = -rod.bend_modulus * (t[::-1] - c * t)
+    grad = (bend + 0.5 * rod.twist_modulus * tau * kb[None]) / length
     force = jnp.stack([grad[0], grad[1] - grad[0], -grad[1]])
     torque = rod.twist_modulus * tau * jnp.array([1.0, -1.0], z.dtype)
     return jnp.concatenate([force.reshape(-1), torque])

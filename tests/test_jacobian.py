@@ -18,7 +18,8 @@ def test_assembled_force_jacobian_is_exact_without_intrinsic_curvature(
     # The closed-form local forces differentiated bead by bead reproduce the Jacobian
     # of the autodiff forces of the whole chain: without intrinsic curvature nothing is
     # left out.
-    rod = random_rod(n_bonds=12, base=base, frame=frame, intrinsic_strain=(0.0, 0.0, intrinsic_twist))
+    strain = (0.0, 0.0, intrinsic_twist)
+    rod = random_rod(n_bonds=12, base=base, frame=frame, intrinsic_strain=strain)
     r, theta = random_configuration(rod, getkey())
     y = rod.pack(r, theta - rod.drive.phase(0.0))
     assembled = rs.force_jacobian(rod, 0.0, y)
