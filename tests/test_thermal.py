@@ -185,6 +185,7 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
     starts = _linear_sample(rod, y0, exact, start_key, 32)
     solver = rs.LinearlyImplicitEulerMaruyama() if scheme == "implicit" else None
     save_every = n_steps // 500
+    n_steps -= n_steps % save_every  # solve_thermal saves every save_every steps
     run = eqx.filter_vmap(
         lambda y, k: (
             rs.solve_thermal(
