@@ -12,6 +12,7 @@ import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from ._rod import Rod
+from ._shapes import straight
 
 
 __all__ = ["resample_state"]
@@ -56,7 +57,7 @@ def resample_state(y: Float[ArrayLike, " state"], rod: Rod) -> np.ndarray:
     # The held coordinates (all in the first two beads) first, then the chain from there.
     base = np.concatenate([r[0], r[0] + new_bonds[0]])
     held = np.asarray(rod.layout.held, dtype=int)
-    base[held] = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0])[held]
+    base[held] = np.asarray(straight(rod))[:6][held]
     base = base.reshape(2, 3)
     positions = np.concatenate([base, base[1] + np.cumsum(new_bonds[1:], axis=0)])
     return np.concatenate([positions.ravel(), new_psi])

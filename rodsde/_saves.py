@@ -30,15 +30,13 @@ class SavedTimes(eqx.Module):
     - `ys`: states at the save times, shape `(times, state)`; `inf` where not reached.
     - `angle`: the unwrapped angle at the save times, shape `(times,)`; `inf` where not
       reached.
-    - `unwrapped`, `wrapped`: the angle at the start of the current step, unwrapped
-      (accumulated step by step) and as computed from the state.
+    - `unwrapped`: the angle at the start of the current step, accumulated step by step.
     """
 
     index: Int[Array, ""]
     ys: Float[Array, "times state"]
     angle: Float[Array, " times"]
     unwrapped: Float[Array, ""]
-    wrapped: Float[Array, ""]
 
 
 class TimedSaves(dfx.AbstractWrappedSolver):
@@ -84,7 +82,6 @@ class TimedSaves(dfx.AbstractWrappedSolver):
             ys=jnp.full((n,) + y0.shape, jnp.inf, dtype=y0.dtype),
             angle=jnp.full((n,), jnp.inf, dtype=a0.dtype),
             unwrapped=a0,
-            wrapped=a0,
         )
         return inner, saved
 
@@ -96,8 +93,10 @@ class TimedSaves(dfx.AbstractWrappedSolver):
         interpolation = self.solver.interpolation_cls(t0=t0, t1=t1, **dense_info)
         n = self.ts.shape[0]
 
+        start = self.angle(y0)
+
         def unwrap(y):
-            return saved.unwrapped + wrap_angle(self.angle(y) - saved.wrapped)
+            return saved.unwrapped + wrap_angle(self.angle(y) - start)
 
         def cond(carry):
             index, _, _ = carry
@@ -109,7 +108,7 @@ class TimedSaves(dfx.AbstractWrappedSolver):
             return index + 1, ys.at[index].set(y), angle.at[index].set(unwrap(y))
 
         index, ys, angle = jax.lax.while_loop(cond, body, (saved.index, saved.ys, saved.angle))
-        saved = SavedTimes(index, ys, angle, unwrap(y1), self.angle(y1))
+        saved = SavedTimes(index, ys, angle, unwrap(y1))
         return y1, y_error, dense_info, (inner, saved), result
 
     def func(self, terms, t0, y0, args):
