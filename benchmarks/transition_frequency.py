@@ -22,8 +22,12 @@ bookkeeping included, after a warm-up call that compiles the integrator for the 
 shapes (its time, compilation plus one chunk, is reported separately). The load
 average is recorded.
 
+- optional Jacobian reuse: the implicit scheme at dt with its Jacobian kept for k steps
+  (`--jacobian-every k ...`), with the same seeds as the plain implicit run, so that
+  omega* is also compared seed by seed (the same noise realisation).
+
 Usage: python benchmarks/transition_frequency.py [--persistence-ratio 1000 10]
-       [--seeds 8] [--implicit-refine 4] [--explicit-half-step]
+       [--seeds 8] [--implicit-refine 4] [--explicit-half-step] [--jacobian-every 8]
 """
 
 import argparse
@@ -70,8 +74,12 @@ def _members(case: Case, seeds: int, refine: int) -> tuple[list, float]:
     return members, params.omega_c_theory
 
 
-def _run(members, explicit: bool, refine: int):
-    solver = rs.GeometricEulerMaruyama() if explicit else rs.LinearlyImplicitEulerMaruyama()
+def _run(members, explicit: bool, refine: int, every: int = 1):
+    solver = (
+        rs.GeometricEulerMaruyama()
+        if explicit
+        else rs.LinearlyImplicitEulerMaruyama(jacobian_every=every)
+    )
     stop = rs.FoldStop(window=FOLD_WINDOW, after_steps=AFTER * refine)
     return (
         rs.run_ensemble(
@@ -86,17 +94,18 @@ def _run(members, explicit: bool, refine: int):
     )
 
 
-def run_scheme(case, seeds: int, explicit: bool, refine: int) -> dict:
-    """omega* per seed and wall times for one scheme at dt = 0.8/omega_c / refine."""
+def run_scheme(case, seeds: int, explicit: bool, refine: int, every: int = 1) -> dict:
+    """omega* per seed and wall times for one scheme at dt = 0.8/omega_c / refine (the
+    implicit one with its Jacobian kept for `every` steps)."""
     members, omega_c = _members(case, seeds, refine)
     # One chunk first, with the run's shapes and static arguments, so that the timed run
     # does not include the compilation.
     start = time.perf_counter()
     warm = [rs.Member(m.rod, m.y0, m.key, m.dt, CHUNK * refine) for m in members]
-    _run(warm, explicit, refine)
+    _run(warm, explicit, refine, every)
     warm = time.perf_counter() - start
     start = time.perf_counter()
-    runs, solver, stop = _run(members, explicit, refine)
+    runs, solver, stop = _run(members, explicit, refine, every)
     wall = time.perf_counter() - start
     stars = []
     for r in runs:
@@ -106,6 +115,7 @@ def run_scheme(case, seeds: int, explicit: bool, refine: int) -> dict:
     steps = sum(r.steps for r in runs)
     return dict(
         solver=type(solver).__name__,
+        jacobian_every=None if explicit else every,
         dt=members[0].dt,
         steps_per_unit=refine,
         omega_star_ratio=stars.tolist(),
@@ -119,8 +129,9 @@ def run_scheme(case, seeds: int, explicit: bool, refine: int) -> dict:
     )
 
 
-def compare(case: Case, seeds: int, safety: float, implicit_refine, explicit_half):
-    """Implicit at dt, explicit at dt/m (<= safety x limit), and the step checks."""
+def compare(case: Case, seeds: int, safety: float, implicit_refine, explicit_half, every=()):
+    """Implicit at dt, explicit at dt/m (<= safety x limit), the step checks, and the
+    implicit scheme with its Jacobian kept for k steps for each k in `every`."""
     params = rs.ReducedParameters.from_omega_ratio(N_BONDS, case.ratio, 1.0)
     rod = rs.Rod.from_reduced(params, thermal=True)
     limit = rs.max_stable_step(rod, rs.twirling_state(rod))
@@ -132,6 +143,15 @@ def compare(case: Case, seeds: int, safety: float, implicit_refine, explicit_hal
         runs[f"implicit_dt/{m}"] = run_scheme(case, seeds, False, m)
     if explicit_half:
         runs["explicit_dt/2"] = run_scheme(case, seeds, True, 2 * refine)
+    for k in every:
+        run = run_scheme(case, seeds, False, 1, k)
+        # The same seeds as the plain implicit run, hence the same noise: compare per seed.
+        diff = np.array(run["omega_star_ratio"]) - np.array(runs["implicit"]["omega_star_ratio"])
+        diff = diff[np.isfinite(diff)]
+        run["paired_minus_implicit"] = float(diff.mean())
+        run["paired_minus_implicit_sem"] = float(diff.std(ddof=1) / math.sqrt(len(diff)))
+        run["wall_over_implicit"] = run["wall_s"] / runs["implicit"]["wall_s"]
+        runs[f"implicit_jacobian_every_{k}"] = run
     ref = runs["explicit"]
     for name, r in runs.items():
         r["mean_minus_explicit"] = r["mean"] - ref["mean"]
@@ -176,6 +196,13 @@ def main(argv=None):
     parser.add_argument(
         "--explicit-half-step", action="store_true", help="also run EM at half its step"
     )
+    parser.add_argument(
+        "--jacobian-every",
+        type=int,
+        nargs="*",
+        default=[],
+        help="also run the implicit scheme with its Jacobian kept for k steps, for each k",
+    )
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "transition_frequency.json"))
     args = parser.parse_args(argv)
     if args.seeds < 2:
@@ -184,6 +211,8 @@ def main(argv=None):
         parser.error(f"--safety must be in (0, 1], got {args.safety}")
     if any(m < 1 for m in args.implicit_refine):
         parser.error("--implicit-refine values must be integers >= 1")
+    if any(k < 1 for k in args.jacobian_every):
+        parser.error("--jacobian-every values must be integers >= 1")
     cases = [
         compare(
             Case(r, STARTS[r]),
@@ -191,6 +220,7 @@ def main(argv=None):
             args.safety,
             args.implicit_refine,
             args.explicit_half_step,
+            args.jacobian_every,
         )
         for r in args.persistence_ratio
     ]

@@ -18,6 +18,7 @@ from ._analysis import (
     running_mean as running_mean,
 )
 from ._animate import animate as animate, ffmpeg_executable as ffmpeg_executable, Movie as Movie
+from ._axial import axial_rotation as axial_rotation, turn_about_axis as turn_about_axis
 from ._base import (
     AbstractBase as AbstractBase,
     AbstractHeldBase as AbstractHeldBase,
@@ -197,7 +198,9 @@ from ._solve import (
 )
 from ._solvers import (
     GeometricEulerMaruyama as GeometricEulerMaruyama,
+    JACOBIAN_EVERY as JACOBIAN_EVERY,
     LinearlyImplicitEulerMaruyama as LinearlyImplicitEulerMaruyama,
+    thermal_solver as thermal_solver,
 )
 from ._stability import (
     critical_frequency as critical_frequency,

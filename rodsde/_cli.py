@@ -14,6 +14,7 @@ import numpy as np
 
 from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
 from ._memory import check_memory, forms_dense_matrices
+from ._solvers import JACOBIAN_EVERY
 
 
 DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
@@ -234,6 +235,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="implicit",
         help="thermal scheme: linearly implicit Euler-Maruyama, stable at any step "
         "(default), or explicit Euler-Maruyama, capped by the stiffest mode",
+    )
+    run.add_argument(
+        "--jacobian-every",
+        type=_positive_int,
+        default=JACOBIAN_EVERY,
+        metavar="K",
+        help="steps the implicit scheme keeps its Jacobian and LU factorisation for, "
+        f"turned with the rod in between (default {JACOBIAN_EVERY}; 1: every step)",
     )
     _add_noise(run)
     run.add_argument(
@@ -548,6 +557,7 @@ def _run(args) -> int:
         chunks=args.chunks,
         saves_per_chunk=args.saves_per_chunk,
         scheme=args.scheme,
+        jacobian_every=args.jacobian_every,
         dt=args.dt,
         seed=args.seed,
         rtol=args.rtol,

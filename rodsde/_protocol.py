@@ -18,6 +18,7 @@ from ._ensemble import FoldStop, Member, run_ensemble
 from ._follow import follow, StopRule
 from ._parameters import check, RunParameters
 from ._run import choose_thermal_step
+from ._solvers import JACOBIAN_EVERY, thermal_solver
 from ._states import classify, FOLD_EXTENSION, OVERWHIRLING, TWIRLING
 from ._steady import steady_point, SteadyRun
 
@@ -244,6 +245,8 @@ class ThermalHold(AbstractProtocol):
       chunks (`saves` a multiple of `chunks`).
     - `dt`, `dt_safety`, `scheme`: the step (`None`: `rodsde.choose_thermal_step`),
       rounded down so that a whole number of steps falls between saves.
+    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for
+      (`rodsde.thermal_solver`).
     - `stop_on_fold`: end a member once it folds (`rodsde.FoldStop`).
     - `keep_series`: also return the saved frames along `frame` (NaN after a stop).
 
@@ -260,6 +263,7 @@ class ThermalHold(AbstractProtocol):
     dt: float | None = None
     dt_safety: float = 0.5
     scheme: str = "implicit"
+    jacobian_every: int = JACOBIAN_EVERY
     stop_on_fold: bool = False
     keep_series: bool = False
     kind = "hold"
@@ -276,8 +280,7 @@ class ThermalHold(AbstractProtocol):
             _positive("dt", self.dt)
         if not (isinstance(self.dt_safety, int | float) and 0 < self.dt_safety <= 1):
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
-        if self.scheme not in ("explicit", "implicit"):
-            raise ValueError(f"scheme must be one of explicit, implicit, got {self.scheme!r}.")
+        thermal_solver(self.scheme, self.jacobian_every)  # checks both
 
     def outputs(self):
         out = dict(
@@ -315,9 +318,6 @@ class ThermalHold(AbstractProtocol):
         return member, save_every
 
     def run(self, points):
-        from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
-
-        solver = {"explicit": GeometricEulerMaruyama, "implicit": LinearlyImplicitEulerMaruyama}
         built = [self._member(p) for p in points]
         # One vmapped ensemble per group of equal step counts.
         groups: dict[tuple[int, int], list[int]] = {}
@@ -330,7 +330,7 @@ class ThermalHold(AbstractProtocol):
                 [built[i][0] for i in members],
                 chunk_steps=steps // self.chunks,
                 save_every=every,
-                solver=solver[self.scheme](),
+                solver=thermal_solver(self.scheme, self.jacobian_every),
                 stop=stop,
             )
             for i, r in zip(members, runs):

@@ -19,6 +19,7 @@ from ._parameters import RunParameters
 from ._protocol import _count, _positive, AbstractProtocol, Output
 from ._ramp import Ramp, RampRun, run_ramps
 from ._run import displacement_substeps
+from ._solvers import JACOBIAN_EVERY, thermal_solver
 
 
 __all__ = ["ThermalRamp"]
@@ -60,7 +61,9 @@ class ThermalRamp(AbstractProtocol):
     - `scheme`: `"implicit"` (`LinearlyImplicitEulerMaruyama`) or `"explicit"`
       (`GeometricEulerMaruyama`); `refine`: steps of dt / `refine` (every step count
       multiplied by it); `max_displacement` (a, if > 0): `refine` raised where a step
-      would move a free bead further (`rodsde.displacement_substeps`).
+      would move a free bead further (`rodsde.displacement_substeps`);
+      `jacobian_every`: steps the implicit scheme keeps its Jacobian for
+      (`rodsde.thermal_solver`).
     - `slots`: members integrated side by side in one task (default: the batch).
 
     Outputs: the first fold (`rodsde.ramp_transition`; with `stop_on_fold`)
@@ -84,6 +87,7 @@ class ThermalRamp(AbstractProtocol):
     fold_window: int = 20
     after_steps: int = 0
     scheme: str = "implicit"
+    jacobian_every: int = JACOBIAN_EVERY
     refine: int = 1
     max_displacement: float = 0.0
     slots: int | None = None
@@ -107,8 +111,7 @@ class ThermalRamp(AbstractProtocol):
             _count("count", self.count)
             if not math.isfinite(self.step):
                 raise ValueError(f"step must be finite, got {self.step!r}.")
-        if self.scheme not in ("explicit", "implicit"):
-            raise ValueError(f"scheme must be one of explicit, implicit, got {self.scheme!r}.")
+        thermal_solver(self.scheme, self.jacobian_every)  # checks both
         if not (math.isfinite(self.max_displacement) and self.max_displacement >= 0):
             raise ValueError(
                 f"max_displacement must be finite and >= 0, got {self.max_displacement!r}."
@@ -170,9 +173,6 @@ class ThermalRamp(AbstractProtocol):
                 )
 
     def run(self, points):
-        from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
-
-        solver = {"explicit": GeometricEulerMaruyama, "implicit": LinearlyImplicitEulerMaruyama}
         ramps = [self.ramp(p) for p in points]
         runs = run_ramps(
             ramps,
@@ -180,7 +180,7 @@ class ThermalRamp(AbstractProtocol):
             save_every=self.save_every,
             substeps=[self.substeps(r) for r in ramps],
             stop=self.fold_stop(),
-            solver=solver[self.scheme](),
+            solver=thermal_solver(self.scheme, self.jacobian_every),
             slots=self.slots,
         )
         return [self._reduce(r) for r in runs]

@@ -18,7 +18,12 @@ from ._memory import check_memory, forms_dense_matrices
 from ._rod import Rod
 from ._shapes import twirling_state
 from ._solve import max_stable_step
-from ._solvers import GeometricEulerMaruyama, LinearlyImplicitEulerMaruyama
+from ._solvers import (
+    GeometricEulerMaruyama,
+    JACOBIAN_EVERY,
+    LinearlyImplicitEulerMaruyama,
+    thermal_solver,
+)
 from ._units import critical_frequency_theory
 
 
@@ -53,6 +58,8 @@ class RunConfig:
     - `dt`: thermal step; `None` chooses it (see `choose_thermal_step`), and the choice is
       recorded in the results file.
     - `dt_safety`: fraction of the step limit used when `dt` is `None`.
+    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (turned with the
+      rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1.
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
@@ -67,6 +74,7 @@ class RunConfig:
     scheme: str = "explicit"
     dt: float | None = None
     dt_safety: float = 0.5
+    jacobian_every: int = JACOBIAN_EVERY
     seed: int = 0
     rtol: float = 1e-6
     atol: float = 1e-6
@@ -86,6 +94,7 @@ class RunConfig:
             raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
+        LinearlyImplicitEulerMaruyama(jacobian_every=self.jacobian_every)  # checks it
         if not 0 < self.dt_safety <= 1:
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
         for name in ("rtol", "atol"):
@@ -328,7 +337,7 @@ def simulate(
         dt0=dt_last,
         dt=dt if thermal else None,
         key=jax.random.PRNGKey(config.seed) if thermal else None,
-        solver=SCHEMES[config.scheme]() if thermal else None,
+        solver=thermal_solver(config.scheme, config.jacobian_every) if thermal else None,
     )
     wall = time.perf_counter()
     for chunk in chunks:

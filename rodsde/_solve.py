@@ -12,6 +12,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
+from ._axial import turn_about_axis
 from ._brownian import StepBrownianPath
 from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
@@ -62,12 +63,7 @@ def _implicit_drift(t, y, args):
 
 def _rotate_about_x(rod: Rod, ys, angles):
     """States `ys` (times, state) with the positions turned by `angles` about x."""
-    n3 = 3 * rod.n_beads
-    r = ys[:, :n3].reshape(len(angles), rod.n_beads, 3)
-    c, s = jnp.cos(angles)[:, None], jnp.sin(angles)[:, None]
-    y_, z_ = r[..., 1], r[..., 2]
-    r = jnp.stack([r[..., 0], c * y_ - s * z_, s * y_ + c * z_], axis=-1)
-    return ys.at[:, :n3].set(r.reshape(len(angles), n3))
+    return jax.vmap(lambda y, angle: turn_about_axis(rod, y, angle))(ys, angles)
 
 
 def _end_azimuth(rod: Rod):

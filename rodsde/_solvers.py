@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import diffrax as dfx
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 from diffrax._term import WrapTerm
@@ -19,7 +20,15 @@ from diffrax._term import WrapTerm
 from ._terms import AbstractRodDrift
 
 
-__all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama"]
+__all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama", "thermal_solver"]
+
+JACOBIAN_EVERY = 4
+"""Steps the implicit scheme of the run layers (`RunConfig`, the thermal protocols,
+`run_ensemble`) keeps its Jacobian for. At N = 30, L_p/L = 1e3 it gives the dynamics of
+a Jacobian every step to four digits at steps of 2.5e-4 to 1e-3 tau0, and at N = 10 the
+same omega* seed by seed; 8 is at the edge (one of 8 thermal ramps lost its fold) and 16
+diverges in the overwhirled state at 1e-3 tau0 (`benchmarks/jacobian_reuse.py`,
+`benchmarks/transition_frequency.py --jacobian-every`)."""
 
 
 def _unwrap(term):
@@ -106,6 +115,18 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     O(dt); `rodsde.choose_thermal_step` keeps that thermal displacement below a tenth of
     a bond.
 
+    `jacobian_every = k` keeps J and its LU factorisation for k steps, a W-method of
+    the same orders (any J gives a consistent scheme): J is taken at y_0, y_k, y_2k, ...
+    (and again whenever the step size changes by more than 1e-9 relative), and in
+    between it is turned with the rod, J(y) ~ R J(y_mk) R^T with R the rotation about
+    the drive axis that best carries y_mk onto y (`drift.axial_rotation`). For a rod
+    without intrinsic curvature, in the transported frame, that is exact up to the
+    change of shape, so a rod whirling at chi keeps an accurate J (an unturned one is
+    off by chi k dt rad, and at the default step diverges in the overwhirled state from
+    k = 4 on). Each step still uses the drift, Ito drift and noise at its own y_0. The
+    refresh depends on the step count only, so in a vmapped ensemble the skipped
+    factorisations are skipped for every member.
+
     `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
     energies that are not local along the chain (intrinsic curvature), where the
     assembled J is an approximation (still consistent, since any J gives a consistent
@@ -113,10 +134,16 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     """
 
     dense_jacobian: bool = eqx.field(static=True, default=False)
+    jacobian_every: int = eqx.field(static=True, default=1)
     term_structure: ClassVar = _TERMS
     interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
         dfx.LocalLinearInterpolation
     )
+
+    def __check_init__(self):
+        every = self.jacobian_every
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"jacobian_every must be an integer >= 1, got {every!r}.")
 
     def order(self, terms):
         return 1
@@ -125,16 +152,47 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
         return 0.5
 
     def init(self, terms, t0, t1, y0, args):
-        return None
+        if self.jacobian_every == 1:
+            return None
+        lu = self._factor(_unwrap(terms.terms[0]), t0, t1, y0, args)
+        return lu, jnp.asarray(t1 - t0), jnp.asarray(0), y0
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        return _step(self._increment, terms, t0, t1, y0, args)
-
-    def _increment(self, drift, noise, t0, t1, y0, args):
+        drift, noise = terms.terms
+        drift = _unwrap(drift)
         explicit = _geometric_step(drift, noise, t0, t1, y0, args) - y0
+        if self.jacobian_every == 1:
+            y1 = y0 + jsl.lu_solve(self._factor(drift, t0, t1, y0, args), explicit)
+            return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful
+        lu, dt, age, y_ref = solver_state
+        # The count and the step do not depend on the state, so under vmap this stays a
+        # branch instead of a select that would factorise at every step.
+        refresh = (age >= self.jacobian_every) | (jnp.abs(t1 - t0 - dt) > 1e-9 * jnp.abs(dt))
+        lu, y_ref = jax.lax.cond(
+            refresh, lambda: (self._factor(drift, t0, t1, y0, args), y0), lambda: (lu, y_ref)
+        )
+        # (I - dt R J R^T)^-1 = R (I - dt J)^-1 R^T
+        angle = drift.axial_rotation(y_ref, y0)
+        y1 = y0 + drift.turn(jsl.lu_solve(lu, drift.turn(explicit, -angle)), angle)
+        state = (lu, jnp.asarray(t1 - t0), jnp.where(refresh, 0, age) + 1, y_ref)
+        return y1, None, dict(y0=y0, y1=y1), state, dfx.RESULTS.successful
+
+    def _factor(self, drift, t0, t1, y0, args):
         jac = drift.stiff_jacobian(t0, y0, args, self.dense_jacobian)
-        lu = jsl.lu_factor(jnp.eye(y0.size, dtype=y0.dtype) - (t1 - t0) * jac)
-        return y0 + jsl.lu_solve(lu, explicit)
+        return jsl.lu_factor(jnp.eye(y0.size, dtype=y0.dtype) - (t1 - t0) * jac)
+
+
+def thermal_solver(
+    scheme: str, jacobian_every: int = JACOBIAN_EVERY
+) -> GeometricEulerMaruyama | LinearlyImplicitEulerMaruyama:
+    """The solver of a thermal `scheme`: `"explicit"`, `GeometricEulerMaruyama`;
+    `"implicit"`, `LinearlyImplicitEulerMaruyama` keeping its Jacobian for
+    `jacobian_every` steps (ignored by the explicit scheme)."""
+    if scheme == "explicit":
+        return GeometricEulerMaruyama()
+    if scheme == "implicit":
+        return LinearlyImplicitEulerMaruyama(jacobian_every=jacobian_every)
+    raise ValueError(f"scheme must be one of explicit, implicit, got {scheme!r}.")

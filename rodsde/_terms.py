@@ -11,6 +11,7 @@ import abc
 import diffrax as dfx
 from jaxtyping import Array, Float
 
+from ._axial import axial_rotation, turn_about_axis
 from ._diffusion import diffusion, ito_drift, noise_to_state
 from ._jacobian import stiff_jacobian
 from ._mechanics import kinematic_twist
@@ -50,6 +51,20 @@ class AbstractRodDrift(dfx.AbstractTerm):
     ) -> Float[Array, "state state"]:
         """The stiff part of d(vf)/dy (1/tau0), as `rodsde.stiff_jacobian`."""
 
+    @abc.abstractmethod
+    def axial_rotation(
+        self, y_from: Float[Array, " state"], y_to: Float[Array, " state"]
+    ) -> Float[Array, ""]:
+        """The rotation about the drive axis (rad) that best carries `y_from` onto
+        `y_to`, as `rodsde.axial_rotation`: the stiff Jacobian at `y_to` is close to the
+        one at `y_from` turned by it, exactly so where the dynamics is invariant under
+        it and the shape has not changed."""
+
+    @abc.abstractmethod
+    def turn(self, dy: Float[Array, " state"], angle) -> Float[Array, " state"]:
+        """`dy` with its bead vectors turned by `angle` (rad) about the drive axis, as
+        `rodsde.turn_about_axis`."""
+
 
 class RodDrift(AbstractRodDrift):
     """The drift of `rod`. Its vector field is dy/dt = `rod.drift(t, y)` plus the Ito
@@ -88,6 +103,12 @@ class RodDrift(AbstractRodDrift):
 
     def stiff_jacobian(self, t, y, args, dense):
         return stiff_jacobian(self.rod, t, y, dense=dense)
+
+    def axial_rotation(self, y_from, y_to):
+        return axial_rotation(self.rod, y_from, y_to)
+
+    def turn(self, dy, angle):
+        return turn_about_axis(self.rod, dy, angle)
 
 
 class RodNoise(dfx.AbstractTerm):
@@ -143,6 +164,12 @@ class StepTimeDrift(AbstractRodDrift):
 
     def stiff_jacobian(self, t, y, args, dense):
         return self.dt * self.drift.stiff_jacobian(self.t0 + self.dt * t, y, args, dense)
+
+    def axial_rotation(self, y_from, y_to):
+        return self.drift.axial_rotation(y_from, y_to)
+
+    def turn(self, dy, angle):
+        return self.drift.turn(dy, angle)
 
 
 class StepTimeNoise(dfx.AbstractTerm):

@@ -39,6 +39,7 @@ def test_the_displacement_cap_raises_the_substeps():
         (dict(count=2, chunk_steps=70), "chunk_steps \\(70\\) must divide hold_steps"),
         (dict(count=2, refine=0), "refine must be an integer >= 1"),
         (dict(count=2, scheme="rk4"), "scheme must be one of explicit, implicit"),
+        (dict(count=2, jacobian_every=0), "jacobian_every must be an integer >= 1"),
         (dict(count=2, max_displacement=-1.0), "max_displacement must be finite and >= 0"),
     ],
 )

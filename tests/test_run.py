@@ -304,6 +304,10 @@ def test_twist_step_limit_estimates_the_explicit_limit():
 def test_unknown_scheme_is_refused():
     with pytest.raises(ValueError, match="scheme must be one of"):
         rs.RunConfig(t_end=1.0, scheme="rk4")
+    with pytest.raises(ValueError, match="jacobian_every must be an integer >= 1, got 0"):
+        rs.RunConfig(t_end=1.0, jacobian_every=0)
+    assert rs.thermal_solver("implicit", 3) == rs.LinearlyImplicitEulerMaruyama(jacobian_every=3)
+    assert rs.thermal_solver("explicit", 3) == rs.GeometricEulerMaruyama()
 
 
 @pytest.mark.slow  # about a minute on two cores

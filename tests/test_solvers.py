@@ -163,6 +163,12 @@ class _ScaledDrift(rs.AbstractRodDrift):
     def stiff_jacobian(self, t, y, args, dense):
         return self.scale * self.drift.stiff_jacobian(t, y, args, dense)
 
+    def axial_rotation(self, y_from, y_to):
+        return self.drift.axial_rotation(y_from, y_to)
+
+    def turn(self, dy, angle):
+        return self.drift.turn(dy, angle)
+
 
 @pytest.mark.slow
 def test_solvers_step_the_drift_they_are_given():
@@ -242,3 +248,119 @@ def test_noiseless_step_follows_the_drift(getkey, solver):
     if pos0 > 1e-8 * speed:
         assert 3.5 < pos0 / pos1 < 4.5, errors
     assert pos1 < 0.05 * speed, errors
+
+
+def _primitives_under_cond(jaxpr, inside=False, found=None):
+    """Names of the primitives of `jaxpr` (recursively) that sit inside a `cond`."""
+    found = set() if found is None else found
+    for eqn in jaxpr.eqns:
+        if inside:
+            found.add(eqn.primitive.name)
+        for sub in jax.extend.core.jaxprs_in_params(eqn.params):
+            _primitives_under_cond(sub, inside or eqn.primitive.name == "cond", found)
+    return found
+
+
+def _turn(rod, dy, angle):
+    """dy with each bead's vector turned by `angle` about x (numpy)."""
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    out = np.array(dy, dtype=float)
+    n3 = 3 * rod.n_beads
+    out[:n3] = (out[:n3].reshape(-1, 3) @ turn.T).reshape(-1)
+    return out
+
+
+def test_kept_jacobian_is_refreshed_every_k_steps_and_turned_with_the_rod():
+    # jacobian_every = 3: step i uses (I - dt R J(y_3m) R^T)^-1, m = i // 3, with R the
+    # rotation about x by the least-squares angle from the beads of y_3m to those of
+    # y_i, applied to the explicit increment at y_i. Rebuilt here step by step.
+    rod, y0 = _rod_and_state()
+    dt, t0, n = 1e-3, 0.25, 7
+    key = jax.random.PRNGKey(7)
+    solver = rs.LinearlyImplicitEulerMaruyama(jacobian_every=3)
+    sol = rs.solve_thermal(
+        rod, y0, jnp.asarray(t0), n, jnp.asarray(dt), key, save_every=1, solver=solver
+    )
+    path = rs.StepBrownianPath((rod.noise_size,), key, dt)
+    terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
+    explicit = eqx.filter_jit(rs.GeometricEulerMaruyama().step)
+    n3 = 3 * rod.n_beads
+    y, expected, angles = np.asarray(y0), [], []
+    for i in range(n):
+        t = t0 + i * dt
+        if i % 3 == 0:
+            matrix = np.eye(y.size) - dt * np.asarray(rs.stiff_jacobian(rod, t, jnp.asarray(y)))
+            ref = y[:n3].reshape(-1, 3)[:, 1:]
+        cur = y[:n3].reshape(-1, 3)[:, 1:]
+        angle = np.arctan2(np.sum(ref[:, 0] * cur[:, 1] - ref[:, 1] * cur[:, 0]), np.sum(ref * cur))
+        angles.append(angle)
+        increment = np.asarray(explicit(terms, t, t + dt, jnp.asarray(y), None, None, False)[0]) - y
+        y = y + _turn(rod, np.linalg.solve(matrix, _turn(rod, increment, -angle)), angle)
+        expected.append(y)
+    assert max(abs(a) for a in angles) > 1e-4  # the rod turns, so the turn is tested
+    np.testing.assert_allclose(sol.ys, np.stack(expected), rtol=0, atol=1e-12)
+    # and it is not the scheme with a Jacobian every step
+    every = rs.solve_thermal(
+        rod,
+        y0,
+        jnp.asarray(t0),
+        n,
+        jnp.asarray(dt),
+        key,
+        save_every=1,
+        solver=rs.LinearlyImplicitEulerMaruyama(),
+    )
+    np.testing.assert_allclose(every.ys[:1], sol.ys[:1], rtol=0, atol=1e-14)
+    assert float(jnp.max(jnp.abs(every.ys[-1] - sol.ys[-1]))) > 1e-9
+
+
+def test_turned_jacobian_is_the_jacobian_of_the_turned_rod(getkey):
+    # A rod without intrinsic curvature in the transported frame: the stiff Jacobian of
+    # the state turned by phi about x is R J R^T, which the kept Jacobian relies on.
+    rod = random_rod(6, temperature=0.0)
+    r, theta = random_configuration(rod, getkey())
+    y = rod.pack(r, theta)
+    phi = 0.7
+    turned = rs.turn_about_axis(rod, y, phi)
+    np.testing.assert_allclose(float(rs.axial_rotation(rod, y, turned)), phi, rtol=1e-12)
+    jac = np.asarray(rs.stiff_jacobian(rod, 0.0, y))
+    rot = np.stack([_turn(rod, e, phi) for e in np.eye(y.size)], axis=1)
+    np.testing.assert_allclose(
+        np.asarray(rs.stiff_jacobian(rod, 0.0, turned)),
+        rot @ jac @ rot.T,
+        rtol=0,
+        atol=1e-9 * np.max(np.abs(jac)),
+    )
+
+
+def test_kept_jacobian_skips_the_factorisation_under_vmap():
+    # In a vmapped ensemble the refresh decision depends on the step count only, which
+    # is the same for every member, so the step keeps a branch that holds the Jacobian
+    # and its LU factorisation; a decision that differed per member would turn into a
+    # select that factorises at every step.
+    rod, y0 = _rod_and_state()
+    dt = 1e-3
+    path = rs.StepBrownianPath((rod.noise_size,), jax.random.PRNGKey(0), dt)
+    terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
+    solver = rs.LinearlyImplicitEulerMaruyama(jacobian_every=4)
+    lu, step, age, y_ref = solver.init(terms, 0.0, dt, y0, None)
+    ys = jnp.stack([y0, y0])
+
+    def one(y, lu, age, y_ref):
+        return solver.step(terms, 0.0, dt, y, None, (lu, step, age, y_ref), False)[0]
+
+    def under_cond(age_axis):
+        batch = jax.vmap(one, in_axes=(0, 0, age_axis, 0))
+        ages = age if age_axis is None else jnp.stack([age, age])
+        lus = jax.tree.map(lambda x: jnp.stack([x, x]), lu)
+        return _primitives_under_cond(jax.make_jaxpr(batch)(ys, lus, ages, ys).jaxpr)
+
+    assert "lu" in under_cond(None)
+    assert "lu" not in under_cond(0)  # what a per-member decision would do
+
+
+@pytest.mark.parametrize("every", [0, -2, True])
+def test_jacobian_every_is_refused_outside_its_range(every):
+    with pytest.raises(ValueError, match=r"jacobian_every must be an integer >= 1"):
+        rs.LinearlyImplicitEulerMaruyama(jacobian_every=every)

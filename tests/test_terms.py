@@ -173,6 +173,12 @@ class _Probe(rs.AbstractRodDrift):
     def stiff_jacobian(self, t, y, args, dense):
         return t * jnp.eye(y.size)
 
+    def axial_rotation(self, y_from, y_to):
+        return jnp.sum(y_to - y_from)
+
+    def turn(self, dy, angle):
+        return dy + angle
+
 
 def test_local_time_terms_are_the_terms_in_units_of_the_step(getkey):
     # StepTimeDrift at local time s is dt times the drift at t0 + dt s, with control
@@ -187,6 +193,9 @@ def test_local_time_terms_are_the_terms_in_units_of_the_step(getkey):
     np.testing.assert_allclose(local.ito_drift(s, y, None), DT * (3 * t + y), rtol=1e-15)
     np.testing.assert_allclose(local.stiff_jacobian(s, y, None, True), DT * t * jnp.eye(2))
     np.testing.assert_allclose(local.advance(s, s + 1, y, y), 2 * y + jnp.array([t, t + DT]))
+    # rotations about the axis do not involve time: passed through unchanged
+    assert float(local.axial_rotation(y, 2 * y)) == float(jnp.sum(y))
+    np.testing.assert_allclose(local.turn(y, 0.25), y + 0.25, rtol=0)
     assert local.contr(s, s + 1) == 1.0
     path = rs.StepBrownianPath((3,), getkey(), DT)
     noise = dfx.ControlTerm(lambda t, y, args: t * jnp.ones((2, 3)), path)

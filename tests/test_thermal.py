@@ -141,8 +141,10 @@ def _quadratic(rod, cov, rows):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scheme", ["implicit", "explicit"])
-def test_slow_observables_at_the_offered_step(getkey, scheme):
+@pytest.mark.parametrize(
+    "scheme, jacobian_every", [("implicit", 1), ("implicit", rs.JACOBIAN_EVERY), ("explicit", None)]
+)
+def test_slow_observables_at_the_offered_step(getkey, scheme, jacobian_every):
     # Undriven clamped chain, N = 6, L_p/L = 100, at the step `choose_thermal_step` offers
     # (implicit: 1/omega_c, 15 x the explicit limit here; explicit: half the limit).
     # The end-point fluctuations live in the slowest bending mode (lambda_1 dt = 0.02
@@ -152,7 +154,8 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
     # discrete-chain averages, times that factor. Errors: 32 runs from Gaussian starts
     # drawn from the linearised equilibrium, ~50 slowest relaxation times each;
     # tolerance 4 standard errors plus 2 % (scheme bias on the slow mode and the
-    # nonlinearity of the factor, both O(L / L_p) = 1 %).
+    # nonlinearity of the factor, both O(L / L_p) = 1 %). A Jacobian kept for a few steps
+    # is taken near the same rest state, so the same factors hold.
     n, bend = 6, 600.0
     rod = undriven_chain(bend, 2 * bend, n_bonds=n)
     y0 = rs.straight(rod)
@@ -183,7 +186,9 @@ def test_slow_observables_at_the_offered_step(getkey, scheme):
     n_steps = 4 * round(12.5 / (slowest * dt))  # ~50 relaxation times
     key, start_key = jax.random.split(getkey())
     starts = _linear_sample(rod, y0, exact, start_key, 32)
-    solver = rs.LinearlyImplicitEulerMaruyama() if scheme == "implicit" else None
+    solver = None
+    if scheme == "implicit":
+        solver = rs.LinearlyImplicitEulerMaruyama(jacobian_every=jacobian_every)
     save_every = n_steps // 500
     n_steps -= n_steps % save_every  # solve_thermal saves every save_every steps
     run = eqx.filter_vmap(
