@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
+from engine import best
 
 import rodsde as rs
 
@@ -36,15 +37,6 @@ import rodsde as rs
 ROOT = Path(__file__).resolve().parent.parent
 N_BONDS, PERSISTENCE, OMEGA_RATIO, T_END = 30, 1e3, 1.2, 10.0
 STEPS = (1e-3, 5e-4, 2.5e-4)
-
-
-def best(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def dynamics(rod, y0, dt, every, chunk_time=0.5, saves=20):
