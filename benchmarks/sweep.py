@@ -196,12 +196,14 @@ def main(argv=None):
         result["overhead"] = overhead(one)
         result["total_s"] = time.perf_counter() - tick
     save()
-    s, o, e = result["scaling"], result["overhead"], result["fig1f_paper_estimate"]
+    s, o = result["scaling"], result["overhead"]
+    e = result.get("fig1f_paper_estimate")  # absent when only the scaling part ran
     print(
         f"scaling: 1 worker {one['wall_s']:.0f} s, 2 workers {two['wall_s']:.0f} s, "
         f"efficiency {s['efficiency']:.2f} (points only {s['efficiency_points']:.2f}); "
         f"overhead {o['per_point_s'] * 1e3:.0f} ms per point = {100 * o['fraction']:.2f} %; "
-        f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.1f} h; load {result['load_after']}"
+        + (f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.1f} h; " if e else "")
+        + f"load {result['load_after']}"
     )
 
 
