@@ -284,18 +284,22 @@ def test_kept_jacobian_is_refreshed_every_k_steps_and_turned_with_the_rod():
     )
     path = rs.StepBrownianPath((rod.noise_size,), key, dt)
     terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
-    explicit = eqx.filter_jit(rs.GeometricEulerMaruyama().step)
     n3 = 3 * rod.n_beads
+
+    @jax.jit
+    def pieces(t, y):
+        step = rs.GeometricEulerMaruyama().step(terms, t, t + dt, y, None, None, False)[0]
+        return step - y, rs.stiff_jacobian(rod, t, y)
+
     y, expected, angles = np.asarray(y0), [], []
     for i in range(n):
-        t = t0 + i * dt
+        increment, jac = (np.asarray(x) for x in pieces(jnp.asarray(t0 + i * dt), jnp.asarray(y)))
         if i % 3 == 0:
-            matrix = np.eye(y.size) - dt * np.asarray(rs.stiff_jacobian(rod, t, jnp.asarray(y)))
+            matrix = np.eye(y.size) - dt * jac
             ref = y[:n3].reshape(-1, 3)[:, 1:]
         cur = y[:n3].reshape(-1, 3)[:, 1:]
         angle = np.arctan2(np.sum(ref[:, 0] * cur[:, 1] - ref[:, 1] * cur[:, 0]), np.sum(ref * cur))
         angles.append(angle)
-        increment = np.asarray(explicit(terms, t, t + dt, jnp.asarray(y), None, None, False)[0]) - y
         y = y + _turn(rod, np.linalg.solve(matrix, _turn(rod, increment, -angle)), angle)
         expected.append(y)
     assert max(abs(a) for a in angles) > 1e-4  # the rod turns, so the turn is tested
@@ -324,10 +328,11 @@ def test_turned_jacobian_is_the_jacobian_of_the_turned_rod(getkey):
     phi = 0.7
     turned = rs.turn_about_axis(rod, y, phi)
     np.testing.assert_allclose(float(rs.axial_rotation(rod, y, turned)), phi, rtol=1e-12)
-    jac = np.asarray(rs.stiff_jacobian(rod, 0.0, y))
+    stiff = eqx.filter_jit(lambda y: rs.stiff_jacobian(rod, 0.0, y))
+    jac = np.asarray(stiff(y))
     rot = np.stack([_turn(rod, e, phi) for e in np.eye(y.size)], axis=1)
     np.testing.assert_allclose(
-        np.asarray(rs.stiff_jacobian(rod, 0.0, turned)),
+        np.asarray(stiff(turned)),
         rot @ jac @ rot.T,
         rtol=0,
         atol=1e-9 * np.max(np.abs(jac)),
