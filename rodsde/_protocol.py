@@ -21,6 +21,7 @@ from ._run import choose_thermal_step
 from ._solvers import JACOBIAN_EVERY, thermal_solver
 from ._states import classify, FOLD_EXTENSION, OVERWHIRLING, TWIRLING
 from ._steady import steady_point, SteadyRun
+from ._validate import is_integer, is_number
 
 
 __all__ = ["AbstractProtocol", "RunToStop", "ThermalHold", "Ladder", "Output", "TIME_UNITS"]
@@ -49,14 +50,13 @@ _SERIES = {
 
 
 def _positive(name, value):
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{name} must be a number > 0, got {value!r}.")
-    if not (math.isfinite(value) and value > 0):
+    if not (is_number(value) and value > 0):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}.")
 
 
 def _count(name, value, minimum=1):
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+    # Counts set array sizes and loop lengths, so a Python int (not 3.0) is required.
+    if not (isinstance(value, int) and is_integer(value, minimum)):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
 
 

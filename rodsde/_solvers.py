@@ -18,6 +18,7 @@ import jax.scipy.linalg as jsl
 from diffrax._term import WrapTerm
 
 from ._terms import AbstractRodDrift
+from ._validate import is_integer
 
 
 __all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama", "thermal_solver"]
@@ -142,7 +143,7 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
 
     def __check_init__(self):
         every = self.jacobian_every
-        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        if not (isinstance(every, int) and is_integer(every, 1)):
             raise ValueError(f"jacobian_every must be an integer >= 1, got {every!r}.")
 
     def order(self, terms):
