@@ -94,7 +94,7 @@ class RunConfig:
             raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
-        LinearlyImplicitEulerMaruyama(jacobian_every=self.jacobian_every)  # checks it
+        thermal_solver(self.scheme, self.jacobian_every)  # checks jacobian_every
         if not 0 < self.dt_safety <= 1:
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
         for name in ("rtol", "atol"):

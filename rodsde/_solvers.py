@@ -124,9 +124,11 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     without intrinsic curvature, in the transported frame, that is exact up to the
     change of shape, so a rod whirling at chi keeps an accurate J (an unturned one is
     off by chi k dt rad, and at the default step diverges in the overwhirled state from
-    k = 4 on). Each step still uses the drift, Ito drift and noise at its own y_0. The
-    refresh depends on the step count only, so in a vmapped ensemble the skipped
-    factorisations are skipped for every member.
+    k = 4 on). With `LabFrame` or intrinsic curvature the turn is only approximate.
+    Each step still uses the drift, Ito drift and noise at its own y_0. The count
+    starts again with each solve (every chunk of a run refactorises at its start), and
+    depends on nothing else, so in a vmapped ensemble the skipped factorisations are
+    skipped for every member.
 
     `dense_jacobian=True` builds J from one JVP per coordinate; needed only for
     energies that are not local along the chain (intrinsic curvature), where the
@@ -191,9 +193,10 @@ def thermal_solver(
 ) -> GeometricEulerMaruyama | LinearlyImplicitEulerMaruyama:
     """The solver of a thermal `scheme`: `"explicit"`, `GeometricEulerMaruyama`;
     `"implicit"`, `LinearlyImplicitEulerMaruyama` keeping its Jacobian for
-    `jacobian_every` steps (ignored by the explicit scheme)."""
+    `jacobian_every` steps (an integer >= 1, checked for both schemes)."""
+    implicit = LinearlyImplicitEulerMaruyama(jacobian_every=jacobian_every)
     if scheme == "explicit":
         return GeometricEulerMaruyama()
     if scheme == "implicit":
-        return LinearlyImplicitEulerMaruyama(jacobian_every=jacobian_every)
+        return implicit
     raise ValueError(f"scheme must be one of explicit, implicit, got {scheme!r}.")

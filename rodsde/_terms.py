@@ -9,7 +9,7 @@ it is given. Times in tau0, positions in a, angles in rad.
 import abc
 
 import diffrax as dfx
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ._axial import axial_rotation, turn_about_axis
 from ._diffusion import diffusion, ito_drift, noise_to_state
@@ -61,7 +61,9 @@ class AbstractRodDrift(dfx.AbstractTerm):
         it and the shape has not changed."""
 
     @abc.abstractmethod
-    def turn(self, dy: Float[Array, " state"], angle) -> Float[Array, " state"]:
+    def turn(
+        self, dy: Float[Array, " state"], angle: Float[ArrayLike, ""]
+    ) -> Float[Array, " state"]:
         """`dy` with its bead vectors turned by `angle` (rad) about the drive axis, as
         `rodsde.turn_about_axis`."""
 

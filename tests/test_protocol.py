@@ -48,6 +48,10 @@ def test_points_a_protocol_cannot_run_are_refused():
         (lambda: rs.ThermalHold(1.0, dt_safety=2.0), r"dt_safety must be in \(0, 1\]"),
         (lambda: rs.ThermalHold(1.0, scheme="rk4"), "scheme must be one of explicit, implicit"),
         (lambda: rs.ThermalHold(1.0, jacobian_every=0), "jacobian_every must be an integer >= 1"),
+        (
+            lambda: rs.ThermalHold(1.0, scheme="explicit", jacobian_every=0),
+            "jacobian_every must be an integer >= 1",
+        ),
         (lambda: rs.Ladder([], 1.0, 2), "levels must not be empty"),
         (lambda: rs.Ladder([1.0], 1.0, 2, param="kT"), "param must be one of omega_ratio"),
         (lambda: rs.Ladder([1.0], 1.0, 0), "chunks must be an integer >= 1, got 0"),

@@ -339,6 +339,36 @@ def test_turned_jacobian_is_the_jacobian_of_the_turned_rod(getkey):
     )
 
 
+def test_kept_jacobian_of_a_turned_state_is_the_fresh_one(getkey):
+    # From the state turned by phi about x, one step with the Jacobian kept from the
+    # unturned state equals the step with a fresh Jacobian, since J(R y) = R J(y) R^T
+    # here: whatever way the scheme composes its rotations, a wrong sign or order would
+    # leave the stiff part turned by 2 phi or not at all.
+    rod = random_rod(6, temperature=1.0)
+    r, theta = random_configuration(rod, getkey())
+    y = rod.pack(r, theta)
+    turned = rs.turn_about_axis(rod, y, 0.7)
+    dt = 2e-3  # lambda dt ~ 1 for the stiffest modes: the Jacobian matters
+    path = rs.StepBrownianPath((rod.noise_size,), getkey(), dt)
+    terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
+    kept = rs.LinearlyImplicitEulerMaruyama(jacobian_every=4)
+
+    @eqx.filter_jit
+    def steps(y, turned):
+        state = kept.init(terms, 0.0, dt, y, None)  # the Jacobian at the unturned state
+        with_kept = kept.step(terms, 0.0, dt, turned, None, state, False)[0]
+        fresh = rs.LinearlyImplicitEulerMaruyama().step(terms, 0.0, dt, turned, None, None, False)
+        explicit = rs.GeometricEulerMaruyama().step(terms, 0.0, dt, turned, None, None, False)
+        matrix = jnp.eye(y.size) - dt * rs.stiff_jacobian(rod, 0.0, y)
+        unturned = turned + jnp.linalg.solve(matrix, explicit[0] - turned)
+        return with_kept, fresh[0], unturned
+
+    with_kept, fresh, unturned = (np.asarray(x) for x in steps(y, turned))
+    size = np.max(np.abs(fresh - np.asarray(turned)))
+    np.testing.assert_allclose(with_kept, fresh, rtol=0, atol=1e-9 * size)
+    assert np.max(np.abs(unturned - fresh)) > 1e-3 * size  # an unturned one is off
+
+
 def test_kept_jacobian_skips_the_factorisation_under_vmap():
     # In a vmapped ensemble the refresh decision depends on the step count only, which
     # is the same for every member, so the step keeps a branch that holds the Jacobian
