@@ -190,6 +190,7 @@ from ._shapes import (
     twirling_state as twirling_state,
 )
 from ._solve import (
+    jacobian_interval as jacobian_interval,
     max_stable_step as max_stable_step,
     Solution as Solution,
     solve_deterministic as solve_deterministic,

@@ -239,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--jacobian-every",
         type=_positive_int,
-        default=JACOBIAN_EVERY,
+        default=None,
         metavar="K",
         help="steps the implicit scheme keeps its Jacobian and LU factorisation for, "
         f"turned with the rod in between (default {JACOBIAN_EVERY}; 1: every step)",

@@ -18,7 +18,8 @@ from ._ensemble import FoldStop, Member, run_ensemble
 from ._follow import follow, StopRule
 from ._parameters import check, RunParameters
 from ._run import choose_thermal_step
-from ._solvers import JACOBIAN_EVERY, thermal_solver
+from ._solve import jacobian_interval
+from ._solvers import thermal_solver
 from ._states import classify, FOLD_EXTENSION, OVERWHIRLING, TWIRLING
 from ._steady import steady_point, SteadyRun
 from ._validate import is_integer, is_number
@@ -245,8 +246,8 @@ class ThermalHold(AbstractProtocol):
       chunks (`saves` a multiple of `chunks`).
     - `dt`, `dt_safety`, `scheme`: the step (`None`: `rodsde.choose_thermal_step`),
       rounded down so that a whole number of steps falls between saves.
-    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for
-      (`rodsde.thermal_solver`).
+    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`:
+      `rodsde.jacobian_interval`).
     - `stop_on_fold`: end a member once it folds (`rodsde.FoldStop`).
     - `keep_series`: also return the saved frames along `frame` (NaN after a stop).
 
@@ -263,7 +264,7 @@ class ThermalHold(AbstractProtocol):
     dt: float | None = None
     dt_safety: float = 0.5
     scheme: str = "implicit"
-    jacobian_every: int = JACOBIAN_EVERY
+    jacobian_every: int | None = None
     stop_on_fold: bool = False
     keep_series: bool = False
     kind = "hold"
@@ -280,7 +281,8 @@ class ThermalHold(AbstractProtocol):
             _positive("dt", self.dt)
         if not (isinstance(self.dt_safety, int | float) and 0 < self.dt_safety <= 1):
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
-        thermal_solver(self.scheme, self.jacobian_every)  # checks both
+        every = 1 if self.jacobian_every is None else self.jacobian_every
+        thermal_solver(self.scheme, every)  # checks both
 
     def outputs(self):
         out = dict(
@@ -330,7 +332,9 @@ class ThermalHold(AbstractProtocol):
                 [built[i][0] for i in members],
                 chunk_steps=steps // self.chunks,
                 save_every=every,
-                solver=thermal_solver(self.scheme, self.jacobian_every),
+                solver=thermal_solver(
+                    self.scheme, jacobian_interval(built[members[0]][0].rod, self.jacobian_every)
+                ),
                 stop=stop,
             )
             for i, r in zip(members, runs):

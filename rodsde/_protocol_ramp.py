@@ -19,7 +19,8 @@ from ._parameters import RunParameters
 from ._protocol import _count, _positive, AbstractProtocol, Output
 from ._ramp import Ramp, RampRun, run_ramps
 from ._run import displacement_substeps
-from ._solvers import JACOBIAN_EVERY, thermal_solver
+from ._solve import jacobian_interval
+from ._solvers import thermal_solver
 
 
 __all__ = ["ThermalRamp"]
@@ -62,8 +63,8 @@ class ThermalRamp(AbstractProtocol):
       (`GeometricEulerMaruyama`); `refine`: steps of dt / `refine` (every step count
       multiplied by it); `max_displacement` (a, if > 0): `refine` raised where a step
       would move a free bead further (`rodsde.displacement_substeps`);
-      `jacobian_every`: steps the implicit scheme keeps its Jacobian for
-      (`rodsde.thermal_solver`).
+      `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`:
+      `rodsde.jacobian_interval`).
     - `slots`: members integrated side by side in one task (default: the batch).
 
     Outputs: the first fold (`rodsde.ramp_transition`; with `stop_on_fold`)
@@ -87,7 +88,7 @@ class ThermalRamp(AbstractProtocol):
     fold_window: int = 20
     after_steps: int = 0
     scheme: str = "implicit"
-    jacobian_every: int = JACOBIAN_EVERY
+    jacobian_every: int | None = None
     refine: int = 1
     max_displacement: float = 0.0
     slots: int | None = None
@@ -111,7 +112,8 @@ class ThermalRamp(AbstractProtocol):
             _count("count", self.count)
             if not math.isfinite(self.step):
                 raise ValueError(f"step must be finite, got {self.step!r}.")
-        thermal_solver(self.scheme, self.jacobian_every)  # checks both
+        every = 1 if self.jacobian_every is None else self.jacobian_every
+        thermal_solver(self.scheme, every)  # checks both
         if not (math.isfinite(self.max_displacement) and self.max_displacement >= 0):
             raise ValueError(
                 f"max_displacement must be finite and >= 0, got {self.max_displacement!r}."
@@ -180,7 +182,9 @@ class ThermalRamp(AbstractProtocol):
             save_every=self.save_every,
             substeps=[self.substeps(r) for r in ramps],
             stop=self.fold_stop(),
-            solver=thermal_solver(self.scheme, self.jacobian_every),
+            solver=thermal_solver(
+                self.scheme, jacobian_interval(ramps[0].rod(), self.jacobian_every)
+            ),
             slots=self.slots,
         )
         return [self._reduce(r) for r in runs]

@@ -17,10 +17,9 @@ from ._io import open_results, ResultsFile
 from ._memory import check_memory, forms_dense_matrices
 from ._rod import Rod
 from ._shapes import twirling_state
-from ._solve import max_stable_step
+from ._solve import jacobian_interval, max_stable_step
 from ._solvers import (
     GeometricEulerMaruyama,
-    JACOBIAN_EVERY,
     LinearlyImplicitEulerMaruyama,
     thermal_solver,
 )
@@ -59,7 +58,8 @@ class RunConfig:
       recorded in the results file.
     - `dt_safety`: fraction of the step limit used when `dt` is `None`.
     - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (turned with the
-      rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1.
+      rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1; `None`
+      chooses it (`rodsde.jacobian_interval`), and the choice is recorded.
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
@@ -74,7 +74,7 @@ class RunConfig:
     scheme: str = "explicit"
     dt: float | None = None
     dt_safety: float = 0.5
-    jacobian_every: int = JACOBIAN_EVERY
+    jacobian_every: int | None = None
     seed: int = 0
     rtol: float = 1e-6
     atol: float = 1e-6
@@ -94,7 +94,8 @@ class RunConfig:
             raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
-        thermal_solver(self.scheme, self.jacobian_every)  # checks jacobian_every
+        if self.jacobian_every is not None:
+            thermal_solver(self.scheme, self.jacobian_every)  # checks it
         if not 0 < self.dt_safety <= 1:
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
         for name in ("rtol", "atol"):
@@ -291,8 +292,10 @@ def simulate(
         save_every = max(1, steps_per_chunk // config.saves_per_chunk)
         steps_per_chunk = save_every * math.ceil(steps_per_chunk / save_every)
         dt = chunk_time / steps_per_chunk
+        jacobian_every = jacobian_interval(rod, config.jacobian_every)
         meta.update(
             solver=SCHEMES[config.scheme].__name__,
+            jacobian_every=jacobian_every if config.scheme == "implicit" else None,
             dt=dt,
             dt_stability_limit=step.dt_stability_limit,
             dt_over_limit=dt / step.dt_stability_limit,
@@ -337,7 +340,7 @@ def simulate(
         dt0=dt_last,
         dt=dt if thermal else None,
         key=jax.random.PRNGKey(config.seed) if thermal else None,
-        solver=thermal_solver(config.scheme, config.jacobian_every) if thermal else None,
+        solver=thermal_solver(config.scheme, jacobian_every) if thermal else None,
     )
     wall = time.perf_counter()
     for chunk in chunks:

@@ -18,7 +18,7 @@ from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
 from ._saves import TimedSaves, wrap_angle
-from ._solvers import GeometricEulerMaruyama
+from ._solvers import GeometricEulerMaruyama, JACOBIAN_EVERY
 from ._terms import RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
 
 
@@ -105,6 +105,16 @@ def turning_frame_refusal(rod: Rod) -> str | None:
             "twist angles are not invariant under rotations about x (use TransportFrame)."
         )
     return None
+
+
+def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
+    """Steps the implicit scheme keeps its Jacobian for on `rod`: `jacobian_every` if
+    given, else `JACOBIAN_EVERY` for a rod whose dynamics is invariant under rotations
+    about x (where the kept Jacobian is turned exactly) and 1 for one that is not
+    (`LabFrame`, intrinsic curvature; see `turning_frame_refusal`)."""
+    if jacobian_every is not None:
+        return jacobian_every
+    return JACOBIAN_EVERY if turning_frame_refusal(rod) is None else 1
 
 
 def default_ode_solver() -> dfx.AbstractSolver:

@@ -331,3 +331,12 @@ def test_later_chunks_reuse_the_first_chunks_compilation(tmp_path):
     np.testing.assert_allclose(ds["time"].values, np.linspace(0.0, 0.3, 13), atol=1e-12)
     assert np.all(np.diff(ds["time"].values) > 0)
     assert ds["chi"].shape == ds["time"].shape
+
+
+def test_jacobian_interval_is_kept_only_where_the_turn_is_exact():
+    params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.2)
+    assert rs.jacobian_interval(rs.Rod.from_reduced(params)) == rs.JACOBIAN_EVERY
+    lab = rs.Rod(n_bonds=6, bend_modulus=40.0, twist_modulus=70.0, frame=rs.LabFrame())
+    assert rs.jacobian_interval(lab) == 1  # the dynamics is not invariant under the turn
+    assert rs.jacobian_interval(lab, 3) == 3  # a given interval is kept
+    assert rs.RunConfig(t_end=1.0).jacobian_every is None
