@@ -25,11 +25,12 @@ __all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama", "thermal_s
 
 JACOBIAN_EVERY = 4
 """Steps the implicit scheme of the run layers (`RunConfig`, the thermal protocols,
-`run_ensemble`) keeps its Jacobian for, where the turn is exact (`jacobian_interval`). At N = 30, L_p/L = 1e3 it gives the dynamics of
-a Jacobian every step to four digits at steps of 2.5e-4 to 1e-3 tau0, and at N = 10 the
-same omega* seed by seed; 8 is at the edge (one of 8 thermal ramps lost its fold) and 16
-diverges in the overwhirled state at 1e-3 tau0 (`benchmarks/jacobian_reuse.py`,
-`benchmarks/transition_frequency.py --jacobian-every`)."""
+`run_ensemble`) keeps its Jacobian for, where the turn is exact (`jacobian_interval`).
+At N = 30, L_p/L = 1e3 it gives the dynamics of a Jacobian every step to four digits at
+steps of 2.5e-4 to 1e-3 tau0, and at N = 10 the same omega* seed by seed; 8 is at the
+edge (one of 8 thermal ramps lost its fold) and 16 diverges in the overwhirled state at
+1e-3 tau0 (`benchmarks/jacobian_reuse.py`, `benchmarks/transition_frequency.py
+--jacobian-every`)."""
 
 
 def _unwrap(term):
