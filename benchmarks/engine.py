@@ -18,7 +18,8 @@ Rows:
   Ito drift, the transport twist and the deterministic drift.
 - `steps`: trajectory-steps per second of `solve_thermal` for both schemes at batch 1
   (one trajectory, no vmap), 8 and 64 (vmapped over keys), and the per-step time
-  relative to the floor.
+  relative to the floor; the implicit scheme with a Jacobian every step and, as `implicit
+  k=K`, with its Jacobian kept for `rodsde.JACOBIAN_EVERY` steps.
 - `program_size`: jaxpr equations and optimised HLO instructions of the drift and of one
   explicit step (the compile time grows with them).
 
@@ -139,6 +140,11 @@ def main(argv=None):
         (
             "implicit",
             rs.LinearlyImplicitEulerMaruyama(),
+            rs.choose_thermal_step(rod, y0, "implicit").dt,
+        ),
+        (
+            f"implicit k={rs.JACOBIAN_EVERY}",
+            rs.thermal_solver("implicit", rs.JACOBIAN_EVERY),
             rs.choose_thermal_step(rod, y0, "implicit").dt,
         ),
     ):

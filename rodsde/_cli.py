@@ -242,7 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="K",
         help="steps the implicit scheme keeps its Jacobian and LU factorisation for, "
-        f"turned with the rod in between (default {JACOBIAN_EVERY}; 1: every step)",
+        "turned with the rod in between (default 1: every step; "
+        f"{JACOBIAN_EVERY} is validated for stiff rods, see docs/solvers.md)",
     )
     _add_noise(run)
     run.add_argument(

@@ -20,7 +20,7 @@ from jaxtyping import PRNGKeyArray
 from ._analysis import first_crossing, running_mean
 from ._observables import _instantaneous, Observables, rate
 from ._rod import Rod
-from ._solve import jacobian_interval, solve_thermal
+from ._solve import solve_thermal
 from ._solvers import thermal_solver
 from ._states import FOLD_EXTENSION
 
@@ -114,8 +114,7 @@ def run_ensemble(
     `chunk_steps`), until `stop` says so, or until its state is no longer finite. The
     noise of a member depends only on its key and the step index, so its trajectory does
     not depend on the slot or on the other members. `solver` defaults to
-    `LinearlyImplicitEulerMaruyama` keeping its Jacobian for
-    `rodsde.jacobian_interval(members[0].rod)` steps; all members use it with the same
+    `LinearlyImplicitEulerMaruyama()`; all members use it with the same
     `chunk_steps`.
     """
     if not members:
@@ -135,8 +134,7 @@ def run_ensemble(
                 f"member {i}: steps ({m.steps}) must be a positive multiple of chunk_steps "
                 f"({chunk_steps})."
             )
-    if solver is None:
-        solver = thermal_solver("implicit", jacobian_interval(members[0].rod))
+    solver = thermal_solver("implicit") if solver is None else solver
     slots = len(members) if slots is None else min(int(slots), len(members))
     if slots < 1:
         raise ValueError(f"slots must be >= 1, got {slots!r}.")

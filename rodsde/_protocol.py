@@ -246,7 +246,7 @@ class ThermalHold(AbstractProtocol):
       chunks (`saves` a multiple of `chunks`).
     - `dt`, `dt_safety`, `scheme`: the step (`None`: `rodsde.choose_thermal_step`),
       rounded down so that a whole number of steps falls between saves.
-    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`:
+    - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`: 1;
       `rodsde.jacobian_interval`).
     - `stop_on_fold`: end a member once it folds (`rodsde.FoldStop`).
     - `keep_series`: also return the saved frames along `frame` (NaN after a stop).

@@ -63,7 +63,7 @@ class ThermalRamp(AbstractProtocol):
       (`GeometricEulerMaruyama`); `refine`: steps of dt / `refine` (every step count
       multiplied by it); `max_displacement` (a, if > 0): `refine` raised where a step
       would move a free bead further (`rodsde.displacement_substeps`);
-      `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`:
+      `jacobian_every`: steps the implicit scheme keeps its Jacobian for (`None`: 1;
       `rodsde.jacobian_interval`).
     - `slots`: members integrated side by side in one task (default: the batch).
 

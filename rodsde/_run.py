@@ -59,7 +59,7 @@ class RunConfig:
     - `dt_safety`: fraction of the step limit used when `dt` is `None`.
     - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (turned with the
       rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1; `None`
-      chooses it (`rodsde.jacobian_interval`), and the choice is recorded.
+      means 1 (`rodsde.jacobian_interval`). The value used is recorded.
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     - `turn_when`: at zero temperature, a chunk that starts with R/L above this is

@@ -18,7 +18,7 @@ from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
 from ._saves import TimedSaves, wrap_angle
-from ._solvers import GeometricEulerMaruyama, JACOBIAN_EVERY
+from ._solvers import GeometricEulerMaruyama
 from ._terms import RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
 
 
@@ -108,13 +108,18 @@ def turning_frame_refusal(rod: Rod) -> str | None:
 
 
 def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
-    """Steps the implicit scheme keeps its Jacobian for on `rod`: `jacobian_every` if
-    given, else `JACOBIAN_EVERY` for a rod whose dynamics is invariant under rotations
-    about x (where the kept Jacobian is turned exactly) and 1 for one that is not
-    (`LabFrame`, intrinsic curvature; see `turning_frame_refusal`)."""
-    if jacobian_every is not None:
-        return jacobian_every
-    return JACOBIAN_EVERY if turning_frame_refusal(rod) is None else 1
+    """Steps the implicit scheme keeps its Jacobian for on `rod`: `jacobian_every`, or 1
+    (a Jacobian every step) where it is `None`. More than 1 is refused for a rod whose
+    dynamics is not invariant under rotations about x (`LabFrame`, intrinsic curvature;
+    see `turning_frame_refusal`), where the kept Jacobian cannot be turned exactly."""
+    if jacobian_every is None:
+        return 1
+    if jacobian_every > 1 and (why := turning_frame_refusal(rod)) is not None:
+        raise ValueError(
+            f"jacobian_every must be 1 for this rod, got {jacobian_every}: "
+            + why.replace("frame_rotation must be 0 for", "it is")
+        )
+    return jacobian_every
 
 
 def default_ode_solver() -> dfx.AbstractSolver:

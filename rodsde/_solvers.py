@@ -24,13 +24,13 @@ from ._validate import is_integer
 __all__ = ["GeometricEulerMaruyama", "LinearlyImplicitEulerMaruyama", "thermal_solver"]
 
 JACOBIAN_EVERY = 4
-"""Steps the implicit scheme of the run layers (`RunConfig`, the thermal protocols,
-`run_ensemble`) keeps its Jacobian for, where the turn is exact (`jacobian_interval`).
-At N = 30, L_p/L = 1e3 it gives the dynamics of a Jacobian every step to four digits at
-steps of 2.5e-4 to 1e-3 tau0, and at N = 10 the same omega* seed by seed; 8 is at the
-edge (one of 8 thermal ramps lost its fold) and 16 diverges in the overwhirled state at
-1e-3 tau0 (`benchmarks/jacobian_reuse.py`, `benchmarks/transition_frequency.py
---jacobian-every`)."""
+"""A Jacobian interval for stiff rods (`jacobian_every`; the run layers default to 1). At
+N = 30, L_p/L = 1e3 it gives the dynamics of a Jacobian every step to four digits at
+steps of 2.5e-4 to 1e-3 tau0, and at N = 10 the same omega* seed by seed; 16 diverges in
+the overwhirled state at 1e-3 tau0. Not safe for flexible rods with large thermal
+displacements per step: at L_p/L = 10 and 0.24 a per step the twirling rods of the
+Fig. 1(f) quick ramp folded at once (`benchmarks/jacobian_reuse.py`,
+`benchmarks/transition_frequency.py --jacobian-every`, `docs/solvers.md`)."""
 
 
 def _unwrap(term):
@@ -190,7 +190,7 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
 
 
 def thermal_solver(
-    scheme: str, jacobian_every: int = JACOBIAN_EVERY
+    scheme: str, jacobian_every: int = 1
 ) -> GeometricEulerMaruyama | LinearlyImplicitEulerMaruyama:
     """The solver of a thermal `scheme`: `"explicit"`, `GeometricEulerMaruyama`;
     `"implicit"`, `LinearlyImplicitEulerMaruyama` keeping its Jacobian for

@@ -109,7 +109,6 @@ def run(
         config=dataclasses.asdict(config),
         reduced=ramp.params.as_dict(),
         solver="LinearlyImplicitEulerMaruyama",
-        jacobian_every=rs.JACOBIAN_EVERY,
         dt=ramp.dt,
         dt_omega_c=DT_OMEGA,
         hold_time=ramp.hold,

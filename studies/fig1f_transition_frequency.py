@@ -187,7 +187,6 @@ def run(quick: bool, out: str, protocol=None, config=None, how=None) -> dict:
         step_ratio=STEP,
         fold_extension=rs.FOLD_EXTENSION,
         solver="GeometricEulerMaruyama" if config.explicit else "LinearlyImplicitEulerMaruyama",
-        jacobian_every=None if config.explicit else rs.JACOBIAN_EVERY,
         config=dict((k, v) for k, v in dataclasses.asdict(config).items() if k != "jobs"),
         model_omega_c_ratio=model_omega_c_ratio(config),
         step_limits=limits,

@@ -333,10 +333,12 @@ def test_later_chunks_reuse_the_first_chunks_compilation(tmp_path):
     assert ds["chi"].shape == ds["time"].shape
 
 
-def test_jacobian_interval_is_kept_only_where_the_turn_is_exact():
+def test_jacobian_interval_is_one_unless_asked_and_refused_where_the_turn_is_not_exact():
     params = rs.ReducedParameters.from_omega_ratio(6, 10.0, 1.2)
-    assert rs.jacobian_interval(rs.Rod.from_reduced(params)) == rs.JACOBIAN_EVERY
-    lab = rs.Rod(n_bonds=6, bend_modulus=40.0, twist_modulus=70.0, frame=rs.LabFrame())
-    assert rs.jacobian_interval(lab) == 1  # the dynamics is not invariant under the turn
-    assert rs.jacobian_interval(lab, 3) == 3  # a given interval is kept
+    rod = rs.Rod.from_reduced(params)
+    assert rs.jacobian_interval(rod) == 1 and rs.jacobian_interval(rod, 4) == 4
     assert rs.RunConfig(t_end=1.0).jacobian_every is None
+    lab = rs.Rod(n_bonds=6, bend_modulus=40.0, twist_modulus=70.0, frame=rs.LabFrame())
+    assert rs.jacobian_interval(lab, 1) == 1
+    with pytest.raises(ValueError, match="jacobian_every must be 1 for this rod, got 4: it is"):
+        rs.jacobian_interval(lab, 4)
