@@ -39,27 +39,24 @@ N_BONDS, PERSISTENCE, OMEGA_RATIO, T_END = 30, 1e3, 1.2, 10.0
 STEPS = (1e-3, 5e-4, 2.5e-4)
 
 
-def dynamics(rod, y0, dt, every, chunk_time=0.5, saves=20):
-    """Integrate to T_END in chunks; the observables of the run and its wall time."""
+def dynamics(rod, y0, dt, every, saves=400):
+    """Integrate to T_END in one solve; the observables of the run and its wall time
+    (compilation included)."""
     solver = rs.LinearlyImplicitEulerMaruyama(jacobian_every=every)
-    n = int(round(chunk_time / dt))
-    key = jr.PRNGKey(0)
-    ts, ys, az, y, t, azimuth = [], [], [], y0, 0.0, None
+    n = int(round(T_END / dt))
     start = time.perf_counter()
-    for _ in range(int(round(T_END / chunk_time))):
-        sol = rs.solve_thermal(
-            rod, y, jnp.asarray(t), n, jnp.asarray(dt), key, save_every=n // saves, solver=solver
-        )
-        # The solve accumulates the end azimuth from atan2 of its start: continue it.
-        k = 3 * (rod.n_beads - 1)
-        start_azimuth = float(np.arctan2(y[k + 2], y[k + 1]))
-        offset = 0.0 if azimuth is None else azimuth - start_azimuth
-        ts.append(np.asarray(sol.ts))
-        ys.append(np.asarray(sol.ys))
-        az.append(np.asarray(sol.end_azimuth) + offset)
-        y, t, azimuth = sol.ys[-1], float(sol.ts[-1]), float(az[-1][-1])
+    sol = rs.solve_thermal(
+        rod,
+        y0,
+        jnp.asarray(0.0),
+        n,
+        jnp.asarray(dt),
+        jr.PRNGKey(0),
+        save_every=n // saves,
+        solver=solver,
+    )
+    ts, ys, az = (np.asarray(x) for x in (sol.ts, sol.ys, sol.end_azimuth))
     wall = time.perf_counter() - start
-    ts, ys, az = np.concatenate(ts), np.concatenate(ys), np.concatenate(az)
     obs = rs.observables(rod, jnp.asarray(ts), jnp.asarray(ys), jnp.asarray(az))
     radius = np.asarray(obs.end_radius) / N_BONDS
     late = ts > T_END - 2.0
