@@ -7,13 +7,15 @@ once with each root finder, one finder after the other in one process:
 
 - `chord`: `optimistix.Chord`, the Jacobian once per stage;
 - `newton`: `optimistix.Newton`, the Jacobian at every iteration (the default);
-- `verychord`: Diffrax's `VeryChord`, one Jacobian per step.
+- `verychord`: Diffrax's `VeryChord`, one Jacobian per step;
+- `step-chord`: `rodsde.ChordKvaerno5`, the same tableau with one Jacobian per step and
+  its chord iteration measured in y-space against the step's error scale.
 
-All at the same loose tolerances (1e-2 of the error scale), all with the cheap stiff
-Jacobian. Reported per point: the outcome, solver steps, wall seconds after the first
+The first three at the same loose tolerances (1e-2 of the error scale), all with the
+cheap stiff Jacobian. Reported per point: the outcome, solver steps, wall seconds after the first
 chunk (which compiles), and the load average before and after each finder.
 
-    python benchmarks/root_finders.py [--finders chord,newton,verychord]
+    python benchmarks/root_finders.py [--finders chord,newton,verychord,step-chord]
 """
 
 import argparse
@@ -31,10 +33,12 @@ import rodsde as rs
 ROOT = Path(__file__).resolve().parent.parent
 POINTS = [(1.0, 1.5), (0.95, 0.4), (1.04, 0.25), (0.90, 2.5)]  # (omega / omega_c, alpha)
 TOLERANCES = dict(rtol=1e-2, atol=1e-2, kappa=1e-2)
-FINDERS = {
-    "chord": lambda: optx.Chord(**TOLERANCES),
-    "newton": lambda: optx.Newton(**TOLERANCES),
-    "verychord": lambda: dfx.VeryChord(**TOLERANCES),
+STEP = dict(rtol=1e-5, atol=1e-5)
+SOLVERS = {
+    "chord": lambda: dfx.Kvaerno5(root_finder=optx.Chord(**TOLERANCES)),
+    "newton": lambda: dfx.Kvaerno5(root_finder=optx.Newton(**TOLERANCES)),
+    "verychord": lambda: dfx.Kvaerno5(root_finder=dfx.VeryChord(**TOLERANCES)),
+    "step-chord": lambda: rs.ChordKvaerno5(**STEP),
 }
 
 
@@ -46,7 +50,7 @@ def run_point(solver, n, persistence, ratio, alpha, chi_c):
     start = time.perf_counter()
     steps, first = 0, None
     for chunk in rs.follow(
-        rod, y0, duration=400 / chi_c, chunk_time=5 / chi_c, stop=stop, rtol=1e-5, atol=1e-5,
+        rod, y0, duration=400 / chi_c, chunk_time=5 / chi_c, stop=stop, **STEP,
         solver=solver,
     ):  # fmt: skip
         steps += chunk.num_steps
@@ -61,7 +65,7 @@ def run_point(solver, n, persistence, ratio, alpha, chi_c):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--finders", default="chord,newton,verychord")
+    parser.add_argument("--finders", default="chord,newton,verychord,step-chord")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "root_finders.json"))
     args = parser.parse_args(argv)
     n, persistence = 30, 1e3
@@ -70,7 +74,7 @@ def main(argv=None):
     )
     result = dict(n_bonds=n, persistence_ratio=persistence, chi_c=critical.chi_c, finders={})
     for name in args.finders.split(","):
-        solver = dfx.Kvaerno5(root_finder=FINDERS[name]())
+        solver = SOLVERS[name]()
         load = os.getloadavg()
         points = [run_point(solver, n, persistence, r, a, critical.chi_c) for r, a in POINTS]
         result["finders"][name] = dict(

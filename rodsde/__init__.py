@@ -94,6 +94,7 @@ from ._equilibrium import (
     clamped_chain_statistics as clamped_chain_statistics,
     stationary_covariance as stationary_covariance,
 )
+from ._esdirk import ChordKvaerno5 as ChordKvaerno5
 from ._export import export_trajectory as export_trajectory
 from ._follow import (
     Chunk as Chunk,

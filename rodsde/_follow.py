@@ -148,7 +148,7 @@ def follow(
 
     Zero temperature (`rod.temperature == 0`): adaptive Kvaerno5 solves at `rtol`,
     `atol`, each in the frame `frame_rate` gives for its initial state (`turn_when=None`
-    stays in the lab), with `solver` (default: Kvaerno5 with a Newton root finder). Thermal:
+    stays in the lab), with `solver` (default: `ChordKvaerno5`). Thermal:
     `round(chunk_time / dt)` fixed steps of `dt` with `solver` (default
     `GeometricEulerMaruyama`) and the noise keyed on `key` and the
     step index, a multiple of `saves_per_chunk`. Either way an axially sliding or free

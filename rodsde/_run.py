@@ -304,7 +304,7 @@ def simulate(
             seed=config.seed,
         )
     else:
-        meta.update(solver="Kvaerno5 + PIDController", rtol=config.rtol, atol=config.atol)
+        meta.update(solver="ChordKvaerno5 + PIDController", rtol=config.rtol, atol=config.atol)
 
     start, y, dt_last, azimuth = 0, y0, None, None
     if resume and os.path.exists(path):

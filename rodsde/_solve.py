@@ -9,11 +9,11 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
 from ._axial import turn_about_axis
 from ._brownian import StepBrownianPath
+from ._esdirk import ChordKvaerno5
 from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
@@ -122,19 +122,21 @@ def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
     return jacobian_every
 
 
-def default_ode_solver() -> dfx.AbstractSolver:
-    """Kvaerno5 (L-stable ESDIRK, order 5) with a Newton root finder.
+def default_ode_solver(
+    rtol: Float[ArrayLike, ""] = 1e-6, atol: Float[ArrayLike, ""] = 1e-6
+) -> dfx.AbstractSolver:
+    """`ChordKvaerno5` at the step tolerances `rtol`, `atol`: Kvaerno5's L-stable ESDIRK
+    tableau (order 5) with one (cheap, stiff) Jacobian and one LU per step, taken again
+    within a step only where the chord iteration converges slowly.
 
-    Newton takes the (cheap, stiff) Jacobian at every iteration. The chord iteration
-    (`optimistix.Chord`, one Jacobian per stage) costs 1.5x less per run on the N = 30
-    Fig. 1(g) runs at the same outcomes, but compiles slower and takes more steps on
-    small rods, so it is offered through `solver=` rather than by default
-    (`benchmarks/root_finders.py`). Diffrax's `VeryChord` (one Jacobian per step) fails
-    to converge in bent states and its steps collapse. The tolerances are loose relative
-    to the step tolerances (1e-2 of the error scale), because the drift's own round-off
-    in bent states is ~1e-8 relative; tighter ones make the step collapse.
+    Diffrax's `Kvaerno5` with a Newton root finder (a Jacobian and an LU at every
+    iteration, tolerances 1e-2 in f-space) takes as many steps at the same accuracy
+    and costs 1.2-3x more per run on N = 30 rods (`benchmarks/root_finders.py`); pass
+    `solver=dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))`
+    for it. Diffrax's `VeryChord` (one Jacobian per step, its convergence measured in
+    f-space) meets the drift's round-off in bent states and its steps collapse.
     """
-    return dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))
+    return ChordKvaerno5(rtol=rtol, atol=atol)
 
 
 def solve_deterministic(
@@ -153,8 +155,8 @@ def solve_deterministic(
 
     Uses an adaptive implicit solver (`default_ode_solver`) with a PID controller; the
     stiff stretch/twist/bend modes (rates up to ~1e6 for L_p/L = 1e3) cost nothing once
-    they have relaxed, so the step follows the slow whirling dynamics. Its root
-    finder uses the cheap stiff Jacobian (`rodsde.stiff_jacobian`), 4-5x faster per
+    they have relaxed, so the step follows the slow whirling dynamics. Its stages are
+    solved with the cheap stiff Jacobian (`rodsde.stiff_jacobian`), 4-5x faster per
     step than the full one at the same steps.
 
     **Arguments:**
@@ -211,7 +213,7 @@ def solve_deterministic(
         *tolerances,
         dt0,
         max_steps,
-        default_ode_solver() if solver is None else solver,
+        solver,
         rotation,
     )
 
@@ -219,6 +221,7 @@ def solve_deterministic(
 @eqx.filter_jit
 def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_rotation):
     azimuth = _end_azimuth(rod)
+    solver = default_ode_solver(rtol, atol) if solver is None else solver
     controller = dfx.PIDController(rtol=rtol, atol=atol, pcoeff=0.3, icoeff=0.4)
     # Saves and the first step are held by the solver and the controller, not given to
     # `diffeqsolve`: it checks those at run time, in host callbacks that keep the
