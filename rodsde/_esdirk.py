@@ -27,6 +27,7 @@ __all__ = ["ChordKvaerno5"]
 
 
 _MAX_REFRESHES = 2
+_KEEP_BELOW = 0.2
 
 
 def _rms(x):
@@ -52,11 +53,13 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
     (Hairer & Wanner, Solving ODEs II, IV.8), never on its first iteration (whose
     increment alone says nothing of the error left). Where an iteration contracts more
     slowly than `refresh_above`, `J` is taken again at the current iterate and kept for
-    the later stages, at most twice per stage. A stage that still diverges, or has not
-    converged in `max_iterations`, fails the step: its error is infinite, so the
-    step-size controller rejects it and tries a shorter one. (Under `vmap` the refresh
-    becomes a select that factorises at every iteration; the package solves
-    deterministic runs one rod at a time.)
+    the later stages, at most twice per stage. With `keep_jacobian`, a step whose stages
+    all contracted faster than 0.2 without taking `J` again hands its `J` (rescaled to the
+    new step size) to the next step, which then only refactorises. A stage that still
+    diverges, or has not converged in `max_iterations`, fails the step: its error is
+    infinite, so the step-size controller rejects it and tries a shorter one. (Under
+    `vmap` the refresh becomes a select that factorises at every iteration; the package
+    solves deterministic runs one rod at a time.)
 
     **Arguments:**
 
@@ -64,6 +67,7 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
     - `kappa`: the stage tolerance, as a fraction of the error scale, in (0, 1).
     - `max_iterations`: chord iterations per stage, at least 1.
     - `refresh_above`: the contraction rate above which `J` is taken again.
+    - `keep_jacobian`: whether a step that converged fast keeps `J` for the next.
     """
 
     rtol: Float[ArrayLike, ""] = 1e-6
@@ -71,6 +75,7 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
     kappa: float = eqx.field(static=True, default=5e-2)
     max_iterations: int = eqx.field(static=True, default=30)
     refresh_above: float = eqx.field(static=True, default=0.5)
+    keep_jacobian: bool = eqx.field(static=True, default=True)
 
     tableau: ClassVar[dfx.ButcherTableau] = dfx.Kvaerno5.tableau
     term_structure: ClassVar = dfx.AbstractTerm
@@ -93,6 +98,8 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
             raise ValueError(
                 f"refresh_above must be a number in (0, 1), got {self.refresh_above!r}."
             )
+        if not isinstance(self.keep_jacobian, bool):
+            raise ValueError(f"keep_jacobian must be True or False, got {self.keep_jacobian!r}.")
         if not is_integer(self.max_iterations, 1):
             raise ValueError(
                 f"max_iterations must be an integer >= 1, got {self.max_iterations!r}."
@@ -105,12 +112,15 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         return 5
 
     def init(self, terms, t0, t1, y0, args):
-        return None
+        # (dt J of the last step, that step, whether the next step may keep it)
+        return jnp.zeros((y0.size, y0.size), y0.dtype), jnp.asarray(t1 - t0), jnp.array(False)
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        if y0.ndim != 1:
+            raise ValueError(f"ChordKvaerno5 needs a 1-D state, got shape {y0.shape}.")
         tableau = self.tableau
         control = terms.contr(t0, t1)
         dt = t1 - t0
@@ -127,15 +137,18 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         def k_of(t, y):
             return terms.vf_prod(t, y, args, control)
 
-        def factor(t, y):
+        def jacobian(t, y):
             # dt J, dense: one JVP per coordinate of the linearisation
             _, jvp = jax.linearize(lambda z: k_of(t, z), y)
-            return jsl.lu_factor(eye - gamma * jax.vmap(jvp, in_axes=1, out_axes=1)(eye))
+            return jax.vmap(jvp, in_axes=1, out_axes=1)(eye)
+
+        def factor(dt_jac):
+            return dt_jac, jsl.lu_factor(eye - gamma * dt_jac)
 
         scale = self.atol + self.rtol * jnp.abs(y0)
 
         def stage(i, carry):
-            ks, lu, theta, ok = carry
+            ks, (dt_jac, lu), theta, ok, fastest = carry
             ti = times[i]
             partial = y0 + jnp.asarray(lower)[i] @ ks
             z0 = partial + gamma * jnp.asarray(predictor)[i] @ ks
@@ -145,7 +158,7 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 return ~done & ~failed & (m < self.max_iterations)
 
             def body(inner):
-                z, lu, previous, theta, refreshes, m, _, _ = inner
+                z, (dt_jac, lu), previous, theta, refreshes, m, _, _ = inner
                 delta = jsl.lu_solve(lu, z - partial - gamma * k_of(ti, z))
                 size = _rms(delta / scale)
                 # the first iteration after a factorisation has no rate of its own yet
@@ -157,22 +170,30 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 slow = ~first & ~done & (rate > self.refresh_above)
                 refresh = slow & (refreshes < _MAX_REFRESHES)
                 failed = (slow & ~refresh & (rate >= 1)) | ~jnp.all(jnp.isfinite(z))
-                lu = jax.lax.cond(refresh, lambda: factor(ti, z), lambda: lu)
+                dt_jac, lu = jax.lax.cond(
+                    refresh, lambda: factor(jacobian(ti, z)), lambda: (dt_jac, lu)
+                )
                 previous = jnp.where(refresh, jnp.inf, size)
                 refreshes = refreshes + jnp.where(refresh, 1, 0)
-                return z, lu, previous, rate, refreshes, m + 1, done, failed
+                return z, (dt_jac, lu), previous, rate, refreshes, m + 1, done, failed
 
             zero, no = jnp.array(0), jnp.array(False)
-            inner = (z0, lu, jnp.inf, theta, zero, zero, no, no)
-            z, lu, _, theta, _, _, done, failed = jax.lax.while_loop(cond, body, inner)
+            inner = (z0, (dt_jac, lu), jnp.inf, theta, zero, zero, no, no)
+            z, factors, _, theta, refreshes, _, done, failed = jax.lax.while_loop(cond, body, inner)
             ks = ks.at[i].set((z - partial) / gamma)
-            return ks, lu, theta, ok & done & ~failed
+            fastest = fastest & (refreshes == 0) & (theta <= _KEEP_BELOW)
+            return ks, factors, theta, ok & done & ~failed, fastest
 
+        kept, kept_dt, keep = solver_state
+        # A Jacobian kept from the last step is rescaled to this step.
+        dt_jac = jax.lax.cond(keep, lambda: kept * (dt / kept_dt), lambda: jacobian(t0, y0))
         k0 = k_of(t0, y0)
         ks = jnp.zeros((n_stages,) + y0.shape, y0.dtype).at[0].set(k0)
-        start = (ks, factor(t0, y0), jnp.asarray(0.5, y0.dtype), jnp.array(True))
-        ks, _, _, ok = jax.lax.fori_loop(1, n_stages, stage, start)
+        yes = jnp.array(True)
+        start = (ks, factor(dt_jac), jnp.asarray(0.5, y0.dtype), yes, yes)
+        ks, (dt_jac, _), _, ok, fastest = jax.lax.fori_loop(1, n_stages, stage, start)
         y1 = y0 + jnp.asarray(tableau.b_sol) @ ks
         y_error = jnp.where(ok, jnp.asarray(tableau.b_error) @ ks, jnp.inf)
         result = dfx.RESULTS.where(ok, dfx.RESULTS.successful, dfx.RESULTS.nonlinear_divergence)
-        return y1, y_error, dict(y0=y0, y1=y1, k=ks), None, result
+        state = (dt_jac, dt, fastest & ok & self.keep_jacobian)
+        return y1, y_error, dict(y0=y0, y1=y1, k=ks), state, result

@@ -42,12 +42,30 @@ def test_one_step_of_a_linear_system_is_the_exact_kvaerno5_step():
     # one iteration (a second confirms it), so the step is Kvaerno5's with exact stage
     # solves: the same y1 and error estimate.
     matrix, y0 = _stiff_matrix(), jnp.array([1.0, -2.0, 0.5])
-    solver = rs.ChordKvaerno5(rtol=1e-8, atol=1e-8)
-    y1, error, _, _, result = solver.step(dfx.ODETerm(_linear), 0.0, 0.3, y0, matrix, None, False)
+    solver, term = rs.ChordKvaerno5(rtol=1e-8, atol=1e-8), dfx.ODETerm(_linear)
+    state = solver.init(term, 0.0, 0.3, y0, matrix)
+    y1, error, _, _, result = solver.step(term, 0.0, 0.3, y0, matrix, state, False)
     exact_y1, exact_error = _exact_linear_step(matrix, y0, 0.3)
     assert result == dfx.RESULTS.successful
     np.testing.assert_allclose(y1, exact_y1, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(error, exact_error, rtol=1e-9, atol=1e-13)
+
+
+def test_a_kept_jacobian_is_rescaled_to_the_new_step():
+    # On a linear field J is the same everywhere, so keeping it from step to step
+    # (rescaled by the ratio of the steps) changes nothing but rounding.
+    def solve(keep):
+        return dfx.diffeqsolve(
+            dfx.ODETerm(_linear), rs.ChordKvaerno5(rtol=1e-8, atol=1e-8, keep_jacobian=keep),
+            0.0, 3.0, 1e-4, jnp.array([1.0, -2.0, 0.5]), args=_stiff_matrix(),
+            stepsize_controller=dfx.PIDController(rtol=1e-8, atol=1e-8),
+            saveat=dfx.SaveAt(t1=True, solver_state=True),
+        )  # fmt: skip
+
+    kept, fresh = solve(True), solve(False)
+    assert bool(kept.solver_state[2]) and not bool(fresh.solver_state[2])
+    assert int(kept.stats["num_steps"]) == int(fresh.stats["num_steps"]) > 20
+    np.testing.assert_allclose(kept.ys, fresh.ys, rtol=1e-10, atol=1e-14)
 
 
 def test_fifth_order_at_fixed_steps():
@@ -86,7 +104,9 @@ def test_a_stage_that_cannot_converge_rejects_the_step_instead_of_returning_nan(
     # (so a controller rejects it), and an adaptive solve still succeeds.
     solver = rs.ChordKvaerno5(rtol=1e-8, atol=1e-10, max_iterations=1)
     y0 = jnp.array([1.0, 0.0, 0.0])
-    _, error, _, _, result = solver.step(dfx.ODETerm(_robertson), 0.0, 10.0, y0, None, None, False)
+    term = dfx.ODETerm(_robertson)
+    state = solver.init(term, 0.0, 10.0, y0, None)
+    _, error, _, _, result = solver.step(term, 0.0, 10.0, y0, None, state, False)
     assert result != dfx.RESULTS.successful and bool(jnp.all(jnp.isinf(error)))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_robertson), rs.ChordKvaerno5(rtol=1e-6, atol=1e-8, max_iterations=3),
