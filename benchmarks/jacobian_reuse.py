@@ -19,7 +19,6 @@ Usage: python benchmarks/jacobian_reuse.py [--every 1 4 16] [--steps 200]
 """
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -161,9 +160,8 @@ def main(argv=None):
         reference_kvaerno5=dict(gamma=0.7376, chi=53.11, base_torque=9930, fold_time=6.0),
         load_average=load,
         cpu_count=os.cpu_count(),
-        versions=dict(jax=jax.__version__, rodsde=rs.__version__),
     )
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    rs.save_json(args.out, result, indent=2)
 
 
 if __name__ == "__main__":

@@ -148,7 +148,7 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         scale = self.atol + self.rtol * jnp.abs(y0)
 
         def stage(i, carry):
-            ks, (dt_jac, lu), theta, ok, fastest = carry
+            ks, (dt_jac, lu), ok, fastest = carry
             ti = times[i]
             partial = y0 + jnp.asarray(lower)[i] @ ks
             z0 = partial + gamma * jnp.asarray(predictor)[i] @ ks
@@ -158,12 +158,12 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 return ~done & ~failed & (m < self.max_iterations)
 
             def body(inner):
-                z, (dt_jac, lu), previous, theta, refreshes, m, _, _ = inner
+                z, (dt_jac, lu), previous, _, refreshes, m, _, _ = inner
                 delta = jsl.lu_solve(lu, z - partial - gamma * k_of(ti, z))
                 size = _rms(delta / scale)
                 # the first iteration after a factorisation has no rate of its own yet
                 first = previous == jnp.inf
-                rate = jnp.where(first, theta, size / jnp.maximum(previous, 1e-300))
+                rate = jnp.where(first, 0.0, size / jnp.maximum(previous, 1e-300))
                 z = z - delta
                 tiny = size <= 1e-12
                 done = tiny | (~first & (rate < 1) & (rate / (1 - rate) * size <= self.kappa))
@@ -178,11 +178,11 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 return z, (dt_jac, lu), previous, rate, refreshes, m + 1, done, failed
 
             zero, no = jnp.array(0), jnp.array(False)
-            inner = (z0, (dt_jac, lu), jnp.inf, theta, zero, zero, no, no)
+            inner = (z0, (dt_jac, lu), jnp.inf, jnp.asarray(0.0, y0.dtype), zero, zero, no, no)
             z, factors, _, theta, refreshes, _, done, failed = jax.lax.while_loop(cond, body, inner)
             ks = ks.at[i].set((z - partial) / gamma)
             fastest = fastest & (refreshes == 0) & (theta <= _KEEP_BELOW)
-            return ks, factors, theta, ok & done & ~failed, fastest
+            return ks, factors, ok & done & ~failed, fastest
 
         kept, kept_dt, keep = solver_state
         # A Jacobian kept from the last step is rescaled to this step.
@@ -190,8 +190,8 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         k0 = k_of(t0, y0)
         ks = jnp.zeros((n_stages,) + y0.shape, y0.dtype).at[0].set(k0)
         yes = jnp.array(True)
-        start = (ks, factor(dt_jac), jnp.asarray(0.5, y0.dtype), yes, yes)
-        ks, (dt_jac, _), _, ok, fastest = jax.lax.fori_loop(1, n_stages, stage, start)
+        start = (ks, factor(dt_jac), yes, yes)
+        ks, (dt_jac, _), ok, fastest = jax.lax.fori_loop(1, n_stages, stage, start)
         y1 = y0 + jnp.asarray(tableau.b_sol) @ ks
         y_error = jnp.where(ok, jnp.asarray(tableau.b_error) @ ks, jnp.inf)
         result = dfx.RESULTS.where(ok, dfx.RESULTS.successful, dfx.RESULTS.nonlinear_divergence)

@@ -55,6 +55,11 @@ def _positive(name, value):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}.")
 
 
+def _check_scheme(scheme, jacobian_every):
+    """The thermal scheme and its Jacobian interval (`None`: 1), as `thermal_solver`."""
+    thermal_solver(scheme, 1 if jacobian_every is None else jacobian_every)
+
+
 def _count(name, value, minimum=1):
     # Counts set array sizes and loop lengths, so a Python int (not 3.0) is required.
     if not (isinstance(value, int) and is_integer(value, minimum)):
@@ -281,8 +286,7 @@ class ThermalHold(AbstractProtocol):
             _positive("dt", self.dt)
         if not (isinstance(self.dt_safety, int | float) and 0 < self.dt_safety <= 1):
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
-        every = 1 if self.jacobian_every is None else self.jacobian_every
-        thermal_solver(self.scheme, every)  # checks both
+        _check_scheme(self.scheme, self.jacobian_every)
 
     def outputs(self):
         out = dict(

@@ -130,8 +130,10 @@ def default_ode_solver(
     within a step only where the chord iteration converges slowly.
 
     Diffrax's `Kvaerno5` with a Newton root finder (a Jacobian and an LU at every
-    iteration, tolerances 1e-2 in f-space) takes as many steps at the same accuracy
-    and costs 1.2-3x more per run on N = 30 rods (`benchmarks/root_finders.py`); pass
+    iteration, tolerances 1e-2 in f-space) is as accurate; on the default run it takes
+    the same steps at twice the cost per step, and on the loose-tolerance Fig. 1(g)
+    runs about 0.7x the steps at about the same total cost (`benchmarks/commands.py`,
+    `benchmarks/root_finders.py`, `benchmarks/chord_steps.py`); pass
     `solver=dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2))`
     for it. Diffrax's `VeryChord` (one Jacobian per step, its convergence measured in
     f-space) meets the drift's round-off in bent states and its steps collapse.
