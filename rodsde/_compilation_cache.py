@@ -43,9 +43,13 @@ def compilation_cache_dir() -> str:
 
 def enable(cache: str, min_compile_time_secs: float) -> None:
     """Make `cache` (created if needed) JAX's persistent compilation cache for this
-    process, for programs that took at least `min_compile_time_secs` to compile."""
+    process, for programs that took at least `min_compile_time_secs` to compile, and
+    keep the exported solves (`rodsde._exported`) in its `exported` folder."""
     import jax
+
+    from . import _exported
 
     os.makedirs(cache, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_time_secs)
+    _exported.enable(os.path.join(cache, "exported"))

@@ -18,7 +18,8 @@ import numpy as np
 from jaxtyping import PRNGKeyArray
 
 from ._analysis import first_crossing, running_mean
-from ._observables import _instantaneous, Observables, rate
+from ._exported import disk_cached
+from ._observables import _INSTANTANEOUS, _instantaneous, Observables, rate
 from ._rod import Rod
 from ._solve import solve_thermal
 from ._solvers import thermal_solver
@@ -86,6 +87,13 @@ def _advance(rods, ys, t0s, dts, keys, azimuths, n_steps, save_every, solver):
         return sol.ts, sol.ys[-1], end_azimuth, frames
 
     return eqx.filter_vmap(one)(rods, ys, t0s, dts, keys, azimuths)
+
+
+def _advance_structure(*args, **kwargs):
+    return jax.tree.structure((0, 0, 0, dict.fromkeys(_INSTANTANEOUS, 0)))
+
+
+_advance_cached = disk_cached(_advance, _advance_structure)
 
 
 def _stack(trees):
@@ -164,7 +172,7 @@ def run_ensemble(
     last = {}
     chunk = 0
     while any(i is not None for i in running):
-        ts, ylast, az, frames = _advance(
+        ts, ylast, az, frames = _advance_cached(
             rods, ys, t0s, dts, keys, azimuths, chunk_steps, save_every, solver
         )
         ts, az, ylast_host = np.asarray(ts), np.asarray(az), np.asarray(ylast)

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
+from ._exported import disk_cached
 from ._observables import crankshaft_frequency, end_radius, Observables, observables, rate
 from ._rod import Rod
 from ._solve import solve_deterministic, solve_thermal, turning_frame_refusal
@@ -102,7 +103,8 @@ def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float |
     x, or for a rod whose reference frame does not turn with it (`LabFrame`)."""
     if turn_when is None or turning_frame_refusal(rod) is not None:
         return 0.0
-    radius, chi = _radius_and_chi(rod, jnp.asarray(t, dtype=float), jnp.asarray(y, dtype=float))
+    t, y = jnp.asarray(t, dtype=float), jnp.asarray(y, dtype=float)
+    radius, chi = _radius_and_chi_cached(rod, t, y)
     if float(radius) / rod.n_bonds <= turn_when:
         return 0.0
     chi = float(chi)
@@ -112,6 +114,11 @@ def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float |
 @eqx.filter_jit
 def _radius_and_chi(rod, t, y):
     return end_radius(rod, y), crankshaft_frequency(rod, t, y)
+
+
+_radius_and_chi_cached = disk_cached(
+    _radius_and_chi, lambda *args, **kwargs: jax.tree.structure((0, 0))
+)
 
 
 def _slides_along_x(rod: Rod) -> bool:

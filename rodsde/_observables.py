@@ -14,6 +14,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._energy import strains
+from ._exported import disk_cached
 from ._rod import Rod
 
 
@@ -135,6 +136,16 @@ def _instantaneous(rod: Rod, ts, ys):
     return jax.vmap(one)(ts, ys)
 
 
+_INSTANTANEOUS = (
+    "end_radius chi_instantaneous base_torque base_velocity omega energy_stretch "
+    "energy_bend energy_twist twist_density extension"
+).split()
+# Loaded from disk by a later process, where a folder for it is enabled.
+_instantaneous_cached = disk_cached(
+    _instantaneous, lambda *args, **kwargs: jax.tree.structure(dict.fromkeys(_INSTANTANEOUS, 0))
+)
+
+
 def rate(ts: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Time derivative of a saved series by centred differences (one-sided at the ends);
     zero for a single frame."""
@@ -164,6 +175,6 @@ def observables(
     azimuth = np.asarray(end_azimuth, dtype=float)
     if azimuth.shape != ts.shape:
         raise ValueError(f"end_azimuth must have shape {ts.shape}, got {azimuth.shape}.")
-    out = {k: np.asarray(v) for k, v in _instantaneous(rod, ts, ys).items()}
+    out = {k: np.asarray(v) for k, v in _instantaneous_cached(rod, ts, ys).items()}
     t = np.asarray(ts)
     return Observables(time=t, end_azimuth=azimuth, chi=rate(t, azimuth), **out)

@@ -14,6 +14,7 @@ from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 from ._axial import turn_about_axis
 from ._brownian import StepBrownianPath
 from ._esdirk import ChordKvaerno5
+from ._exported import disk_cached
 from ._first_step import FirstStep
 from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
@@ -208,7 +209,7 @@ def solve_deterministic(
         tolerances.append(value)
     # Numbers become arrays, so that new values (tolerances included) reuse the
     # compiled solve.
-    return _solve_deterministic(
+    return _solve_deterministic_cached(
         rod,
         jnp.asarray(y0, dtype=float),
         times,
@@ -256,7 +257,18 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
     return _solution(sol, mean_step, end_azimuth)
 
 
-@eqx.filter_jit
+def _solution_structure(*args, **kwargs):
+    """The tree structure of a `Solution`, without tracing a solve."""
+    one, zero = jnp.zeros(1), jnp.zeros(())
+    dummy = Solution(one, one[None], one, dfx.RESULTS.successful, zero, zero, zero, zero)
+    return jax.tree.structure(dummy)
+
+
+# A later process loads the solve's program instead of tracing it again (where a folder
+# for it is enabled, as the command line and the sweep workers do).
+_solve_deterministic_cached = disk_cached(_solve_deterministic, _solution_structure)
+
+
 def solve_thermal(
     rod: Rod,
     y0: Float[Array, " state"],
@@ -279,6 +291,13 @@ def solve_thermal(
     ignored. `n_steps` and `save_every` are static; `n_steps` must be a multiple of
     `save_every`.
     """
+    return _solve_thermal_cached(
+        rod, y0, t0, n_steps, dt, key, save_every=save_every, solver=solver, path=path
+    )
+
+
+@eqx.filter_jit
+def _solve_thermal(rod, y0, t0, n_steps, dt, key, *, save_every, solver, path):
     if n_steps % save_every != 0:
         raise ValueError(f"n_steps ({n_steps}) must be a multiple of save_every ({save_every}).")
     solver = GeometricEulerMaruyama() if solver is None else solver
@@ -319,6 +338,9 @@ def solve_thermal(
     save_ts = t0 + dt * save_ts[:n_save]
     sol = eqx.tree_at(lambda s: (s.ts, s.ys), sol, (save_ts, save_ys[:n_save]))
     return _solution(sol, dt, end_azimuth)
+
+
+_solve_thermal_cached = disk_cached(_solve_thermal, _solution_structure)
 
 
 @eqx.filter_jit
