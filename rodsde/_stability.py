@@ -16,6 +16,7 @@ import scipy.optimize
 from jaxtyping import Array, Float
 
 from ._drive import ConstantDrive
+from ._exported import disk_cached
 from ._frames import LabFrame
 from ._rod import Rod
 from ._shapes import twirling_state
@@ -112,10 +113,16 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
     return jac[np.ix_(idx, idx)]
 
 
+# Loaded from disk by a later process, where a folder for it is enabled.
+_stability_jacobian_cached = disk_cached(
+    stability_jacobian, lambda *args, **kwargs: jax.tree.structure(0)
+)
+
+
 def spectrum(rod: Rod) -> np.ndarray:
     """Eigenvalues of `stability_jacobian`, sorted by decreasing real part (1/tau0)."""
     _check(rod)
-    ev = np.linalg.eigvals(np.asarray(stability_jacobian(rod)))
+    ev = np.linalg.eigvals(np.asarray(_stability_jacobian_cached(rod)))
     return ev[np.argsort(-ev.real)]
 
 
