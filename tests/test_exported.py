@@ -17,11 +17,12 @@ from .helpers import random_rod
 
 @pytest.fixture
 def folder(tmp_path):
-    """An enabled folder, with nothing of earlier tests in memory; disabled after."""
+    """An enabled folder, with nothing of earlier tests in memory; the suite's after."""
+    suite = _exported.folder()
     _exported._loaded.clear()
     _exported.enable(tmp_path)
     yield tmp_path
-    _exported.enable(None)
+    _exported.enable(suite)
     _exported._loaded.clear()
 
 
@@ -49,10 +50,10 @@ def _files(path):
     return sorted(p.name for p in path.iterdir() if p.suffix == ".jaxexport")
 
 
-def test_nothing_is_written_unless_a_folder_is_enabled(tmp_path):
-    assert _exported.folder() is None
+def test_nothing_is_written_unless_a_folder_is_enabled(folder):
+    _exported.enable(None)
     out = scaled(jnp.arange(3.0), jnp.asarray(2.0), 2)
-    assert float(out["scaled"][2]) == 4.0 and not list(tmp_path.iterdir())
+    assert float(out["scaled"][2]) == 4.0 and not list(folder.iterdir())
 
 
 def test_an_exported_program_is_written_once_and_loaded_from_disk(folder):
