@@ -18,10 +18,18 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._mechanics import twist_rates
+from ._mobility import AbstractMobility
 from ._rod import Rod
 
 
-__all__ = ["force_jacobian", "stiff_jacobian", "drift_with_stiff_jacobian"]
+__all__ = [
+    "force_jacobian",
+    "force_jacobian_product",
+    "local_force_blocks",
+    "stiff_jacobian",
+    "stiff_jacobian_product",
+    "drift_with_stiff_jacobian",
+]
 
 
 def _vertex_forces(rod: Rod, z: Float[Array, "11"]) -> Float[Array, "11"]:
@@ -68,6 +76,30 @@ def _local_indices(rod: Rod) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([beads, twists], axis=1), bonds
 
 
+def local_force_blocks(
+    rod: Rod, t: Float[ArrayLike, ""], y: Float[Array, " state"]
+) -> tuple[Float[Array, "vertices 11 11"], Float[Array, "bonds 6 6"]]:
+    """The Jacobians of the closed-form local forces: 11 x 11 for the bend and twist
+    energy of each interior bead (its coordinates as in `_local_indices`), 6 x 6 for the
+    stretch of each bond; `force_jacobian` is their sum, scattered into the state."""
+    r, theta = rod.configuration(t, y)
+    z = jnp.concatenate([r.reshape(-1), theta])
+    vertex, bond = _local_indices(rod)
+    bend_twist = jax.vmap(jax.jacfwd(lambda w: _vertex_forces(rod, w)))(z[vertex])
+    stretch = jax.vmap(jax.jacfwd(lambda w: _bond_forces(rod, w)))(z[bond])
+    return bend_twist, stretch
+
+
+def force_jacobian_product(
+    rod: Rod, blocks: tuple[Array, Array], v: Float[Array, " state"]
+) -> Float[Array, " state"]:
+    """d(F, m)/dy v from the `local_force_blocks`, without forming the matrix: O(N)."""
+    vertex, bond = _local_indices(rod)
+    bend_twist, stretch = blocks
+    out = jnp.zeros_like(v).at[vertex].add(jnp.einsum("kij,kj->ki", bend_twist, v[vertex]))
+    return out.at[bond].add(jnp.einsum("kij,kj->ki", stretch, v[bond]))
+
+
 def force_jacobian(
     rod: Rod, t: Float[ArrayLike, ""], y: Float[Array, " state"], *, dense: bool = False
 ) -> Float[Array, "state state"]:
@@ -89,14 +121,32 @@ def force_jacobian(
             return jnp.concatenate([force.reshape(-1), torque])
 
         return jax.jacfwd(generalised_force)(y)
-    r, theta = rod.configuration(t, y)
-    z = jnp.concatenate([r.reshape(-1), theta])
+    bend_twist, stretch = local_force_blocks(rod, t, y)
     vertex, bond = _local_indices(rod)
-    bend_twist = jax.vmap(jax.jacfwd(lambda w: _vertex_forces(rod, w)))(z[vertex])
-    stretch = jax.vmap(jax.jacfwd(lambda w: _bond_forces(rod, w)))(z[bond])
-    out = jnp.zeros((rod.state_size, rod.state_size), z.dtype)
+    out = jnp.zeros((rod.state_size, rod.state_size), y.dtype)
     out = out.at[vertex[:, :, None], vertex[:, None, :]].add(bend_twist)
     return out.at[bond[:, :, None], bond[:, None, :]].add(stretch)
+
+
+def stiff_jacobian_product(
+    rod: Rod,
+    positions: Float[Array, "beads 3"],
+    blocks: tuple[Array, Array],
+    v: Float[Array, " state"],
+    mobility: AbstractMobility | None = None,
+) -> Float[Array, " state"]:
+    """`stiff_jacobian` times `v` without forming either matrix: the force Jacobian
+    from its local `blocks` (O(N)), the mobility by its matrix-free product (O(N^2)
+    work, O(N) memory), with the base held as in the drift. `mobility` replaces the
+    rod's (`FreeDraining()` gives the banded part that preconditions the product)."""
+    mobility = rod.mobility if mobility is None else mobility
+    n3 = 3 * rod.n_beads
+    dforce = force_jacobian_product(rod, blocks, v)
+    velocity = rod.base_condition.velocities(mobility, positions, dforce[:n3].reshape(-1, 3))
+    spin = (rod.rotational_mobility * dforce[n3:]).at[0].set(0.0)
+    return jnp.concatenate(
+        [velocity.reshape(-1), spin + twist_rates(rod.frame, positions, velocity)]
+    )
 
 
 def stiff_jacobian(

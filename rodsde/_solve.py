@@ -271,10 +271,10 @@ _solve_deterministic_cached = disk_cached(_solve_deterministic, _solution_struct
 
 def solve_thermal(
     rod: Rod,
-    y0: Float[Array, " state"],
-    t0: Float[Array, ""],
+    y0: Float[ArrayLike, " state"],
+    t0: Float[ArrayLike, ""],
     n_steps: int,
-    dt: Float[Array, ""],
+    dt: Float[ArrayLike, ""],
     key: PRNGKeyArray | None,
     *,
     save_every: int = 1,
@@ -291,6 +291,8 @@ def solve_thermal(
     ignored. `n_steps` and `save_every` are static; `n_steps` must be a multiple of
     `save_every`.
     """
+    # Arrays, not numbers: a new t0 or dt reuses the compiled solve.
+    y0, t0, dt = (jnp.asarray(x, dtype=float) for x in (y0, t0, dt))
     return _solve_thermal_cached(
         rod, y0, t0, n_steps, dt, key, save_every=save_every, solver=solver, path=path
     )

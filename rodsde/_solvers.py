@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 from diffrax._term import WrapTerm
 
+from ._stiff_operator import solve_shifted
 from ._terms import AbstractRodDrift
 from ._validate import is_integer
 
@@ -135,10 +136,19 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
     energies that are not local along the chain (intrinsic curvature), where the
     assembled J is an approximation (still consistent, since any J gives a consistent
     scheme).
+
+    `linear_solver="gmres"` never forms J: (I - dt J) x = D is solved by GMRES with
+    matrix-free products of J and the free-draining part of J as preconditioner (block
+    tridiagonal, factorised in O(N); `rodsde._stiff_operator`), to a residual of
+    `gmres_rtol` times the largest component of D; for long rods, where the dense LU
+    (O(N^3)) dominates the step. A step whose GMRES does not converge ends the solve
+    with a failure code. With `jacobian_every = 1` only.
     """
 
     dense_jacobian: bool = eqx.field(static=True, default=False)
     jacobian_every: int = eqx.field(static=True, default=1)
+    linear_solver: str = eqx.field(static=True, default="lu")
+    gmres_rtol: float = eqx.field(static=True, default=1e-8)
     term_structure: ClassVar = _TERMS
     interpolation_cls: ClassVar[Callable[..., dfx.LocalLinearInterpolation]] = (
         dfx.LocalLinearInterpolation
@@ -148,6 +158,14 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
         every = self.jacobian_every
         if not (isinstance(every, int) and is_integer(every, 1)):
             raise ValueError(f"jacobian_every must be an integer >= 1, got {every!r}.")
+        if self.linear_solver not in ("lu", "gmres"):
+            raise ValueError(f"linear_solver must be 'lu' or 'gmres', got {self.linear_solver!r}.")
+        if self.linear_solver == "gmres" and (every != 1 or self.dense_jacobian):
+            raise ValueError(
+                "linear_solver='gmres' needs jacobian_every = 1 and dense_jacobian = False."
+            )
+        if not (isinstance(self.gmres_rtol, float) and 0 < self.gmres_rtol < 1):
+            raise ValueError(f"gmres_rtol must be a float in (0, 1), got {self.gmres_rtol!r}.")
 
     def order(self, terms):
         return 1
@@ -168,6 +186,11 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
         drift, noise = terms.terms
         drift = _unwrap(drift)
         explicit = _geometric_step(drift, noise, t0, t1, y0, args) - y0
+        if self.linear_solver == "gmres":
+            op = drift.stiff_operator(t0, y0, args)
+            dy, result, _ = solve_shifted(op, t1 - t0, explicit, rtol=self.gmres_rtol)
+            y1 = y0 + dy
+            return y1, None, dict(y0=y0, y1=y1), None, result
         if self.jacobian_every == 1:
             y1 = y0 + jsl.lu_solve(self._factor(drift, t0, t1, y0, args), explicit)
             return y1, None, dict(y0=y0, y1=y1), None, dfx.RESULTS.successful

@@ -9,6 +9,7 @@ it is given. Times in tau0, positions in a, angles in rad.
 import abc
 
 import diffrax as dfx
+import equinox as eqx
 from jaxtyping import Array, ArrayLike, Float
 
 from ._axial import axial_rotation, turn_about_axis
@@ -16,6 +17,7 @@ from ._diffusion import diffusion, ito_drift, noise_to_state
 from ._jacobian import stiff_jacobian
 from ._mechanics import kinematic_twist
 from ._rod import Rod
+from ._stiff_operator import StiffOperator
 
 
 __all__ = ["AbstractRodDrift", "RodDrift", "RodNoise"]
@@ -50,6 +52,10 @@ class AbstractRodDrift(dfx.AbstractTerm):
         self, t, y: Float[Array, " state"], args, dense: bool
     ) -> Float[Array, "state state"]:
         """The stiff part of d(vf)/dy (1/tau0), as `rodsde.stiff_jacobian`."""
+
+    @abc.abstractmethod
+    def stiff_operator(self, t, y: Float[Array, " state"], args) -> StiffOperator:
+        """`stiff_jacobian` as a matrix-free operator, with its banded part."""
 
     @abc.abstractmethod
     def axial_rotation(
@@ -105,6 +111,9 @@ class RodDrift(AbstractRodDrift):
 
     def stiff_jacobian(self, t, y, args, dense):
         return stiff_jacobian(self.rod, t, y, dense=dense)
+
+    def stiff_operator(self, t, y, args):
+        return StiffOperator.at(self.rod, t, y)
 
     def axial_rotation(self, y_from, y_to):
         return axial_rotation(self.rod, y_from, y_to)
@@ -166,6 +175,10 @@ class StepTimeDrift(AbstractRodDrift):
 
     def stiff_jacobian(self, t, y, args, dense):
         return self.dt * self.drift.stiff_jacobian(self.t0 + self.dt * t, y, args, dense)
+
+    def stiff_operator(self, t, y, args):
+        op = self.drift.stiff_operator(self.t0 + self.dt * t, y, args)
+        return eqx.tree_at(lambda o: o.scale, op, self.dt * op.scale)
 
     def axial_rotation(self, y_from, y_to):
         return self.drift.axial_rotation(y_from, y_to)

@@ -399,3 +399,35 @@ def test_kept_jacobian_skips_the_factorisation_under_vmap():
 def test_jacobian_every_is_refused_outside_its_range(every):
     with pytest.raises(ValueError, match=r"jacobian_every must be an integer >= 1"):
         rs.LinearlyImplicitEulerMaruyama(jacobian_every=every)
+
+
+@pytest.mark.parametrize("ratio", [1e3, pytest.param(10.0, marks=pytest.mark.slow)])
+def test_gmres_steps_are_the_lu_steps(ratio):
+    # The matrix-free solve reaches the dense one's trajectory to its tolerance, at the
+    # Fig. 1(f) step (stiff rates times dt up to ~1e3) on a stiff and a flexible rod.
+    params = rs.ReducedParameters.from_omega_ratio(12, ratio, 1.2)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    y0 = rs.twirling_state(rod, rs.arc(rod, 0.3))
+    dt, key = 0.8 / params.omega_c_theory, jax.random.PRNGKey(3)
+    runs = {}
+    for name in ("lu", "gmres"):
+        solver = rs.LinearlyImplicitEulerMaruyama(linear_solver=name)
+        sol = rs.solve_thermal(rod, y0, 0.0, 100, dt, key, save_every=50, solver=solver)
+        assert sol.result == dfx.RESULTS.successful
+        runs[name] = np.asarray(sol.ys)
+    moved = np.max(np.abs(runs["lu"][-1] - np.asarray(y0)))
+    assert moved > 0.1  # the rods moved
+    np.testing.assert_allclose(runs["gmres"], runs["lu"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(linear_solver="qr"), "linear_solver must be 'lu' or 'gmres'"),
+        (dict(linear_solver="gmres", jacobian_every=4), "needs jacobian_every = 1"),
+        (dict(linear_solver="gmres", gmres_rtol=1.5), r"gmres_rtol must be a float in \(0, 1\)"),
+    ],
+)
+def test_linear_solver_settings_are_checked(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        rs.LinearlyImplicitEulerMaruyama(**kwargs)
