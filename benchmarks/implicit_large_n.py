@@ -96,9 +96,15 @@ def main(argv=None):
         )  # fmt: skip
     sizes = [r["n_bonds"] for r in rows]
     result = dict(
-        case=dict(persistence_ratio=PERSISTENCE, omega_ratio=OMEGA_RATIO, arc=ARC,
-                  base="clamped", mobility="RotnePrager", noise="LanczosNoise()",
-                  dt="0.8 / omega_c"),  # fmt: skip
+        case=dict(
+            persistence_ratio=PERSISTENCE,
+            omega_ratio=OMEGA_RATIO,
+            arc=ARC,
+            base="clamped",
+            mobility="RotnePrager",
+            noise="LanczosNoise()",
+            dt="0.8 / omega_c",
+        ),  # fmt: skip
         clock="wall time (perf_counter), best of repeats, compilation excluded",
         rows=rows,
         exponents_100_to_1000={
