@@ -245,6 +245,14 @@ def build_parser() -> argparse.ArgumentParser:
         "turned with the rod in between (default 1: every step; "
         f"{JACOBIAN_EVERY} is validated for stiff rods, see docs/solvers.md)",
     )
+    run.add_argument(
+        "--linear-solver",
+        choices=("lu", "gmres"),
+        default="lu",
+        help="how the implicit scheme solves its linear system: a dense LU (default), or "
+        "preconditioned GMRES with matrix-free products (for long rods; with "
+        "--noise lanczos it forms no dense matrix)",
+    )
     _add_noise(run)
     run.add_argument(
         "--dt",
@@ -559,6 +567,7 @@ def _run(args) -> int:
         saves_per_chunk=args.saves_per_chunk,
         scheme=args.scheme,
         jacobian_every=args.jacobian_every,
+        linear_solver=args.linear_solver,
         dt=args.dt,
         seed=args.seed,
         rtol=args.rtol,
@@ -728,7 +737,9 @@ def main(argv=None) -> int:
         if hasattr(args, "bonds"):
             dense = True  # checked before any JAX work, as `simulate` checks it
             if args.command == "run":
-                dense = forms_dense_matrices(args.thermal, args.scheme, _noise(args))
+                dense = forms_dense_matrices(
+                    args.thermal, args.scheme, _noise(args), args.linear_solver
+                )
             check_memory(args.bonds, dense=dense)
         _enable_compilation_cache()
         with _without_loader_noise():

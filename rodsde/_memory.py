@@ -91,11 +91,13 @@ def _format_bytes(count: int) -> str:
     return f"{n:.1f} {unit}" if n < 10 else f"{n:.0f} {unit}"
 
 
-def forms_dense_matrices(thermal: bool, scheme: str, noise) -> bool:
-    """Whether a run forms dense 3(N+1) x 3(N+1) matrices: all but an explicit thermal
-    run (`scheme="explicit"`) with a matrix-free noise method (`noise.dense` false); the
-    implicit scheme and the deterministic solver factorise dense Jacobians."""
-    return not (thermal and scheme == "explicit") or bool(noise.dense)
+def forms_dense_matrices(thermal: bool, scheme: str, noise, linear_solver: str = "lu") -> bool:
+    """Whether a run forms dense 3(N+1) x 3(N+1) matrices: all but a thermal run with a
+    matrix-free noise method (`noise.dense` false) and either the explicit scheme or the
+    implicit one with `linear_solver="gmres"`; the implicit scheme's LU and the
+    deterministic solver factorise dense Jacobians."""
+    matrix_free_step = scheme == "explicit" or (scheme == "implicit" and linear_solver == "gmres")
+    return not (thermal and matrix_free_step) or bool(noise.dense)
 
 
 def check_memory(n_bonds: int, available: int | None = None, *, dense: bool = True) -> int:

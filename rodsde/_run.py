@@ -60,6 +60,8 @@ class RunConfig:
     - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (turned with the
       rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1; `None`
       means 1 (`rodsde.jacobian_interval`). The value used is recorded.
+    - `linear_solver`: how the implicit scheme solves its linear system, `"lu"` (dense)
+      or `"gmres"` (matrix-free, for long rods; with `jacobian_every` 1).
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
@@ -75,6 +77,7 @@ class RunConfig:
     dt: float | None = None
     dt_safety: float = 0.5
     jacobian_every: int | None = None
+    linear_solver: str = "lu"
     seed: int = 0
     rtol: float = 1e-6
     atol: float = 1e-6
@@ -94,8 +97,8 @@ class RunConfig:
             raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
-        if self.jacobian_every is not None:
-            thermal_solver(self.scheme, self.jacobian_every)  # checks it
+        every = 1 if self.jacobian_every is None else self.jacobian_every
+        thermal_solver(self.scheme, every, self.linear_solver)  # checks both
         if not 0 < self.dt_safety <= 1:
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
         for name in ("rtol", "atol"):
@@ -272,7 +275,8 @@ def simulate(
     if y0.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
     attrs = dict(attrs or {})
-    check_memory(rod.n_bonds, dense=forms_dense_matrices(thermal, config.scheme, rod.noise))
+    dense = forms_dense_matrices(thermal, config.scheme, rod.noise, config.linear_solver)
+    check_memory(rod.n_bonds, dense=dense)
     results = ResultsFile(path)
     chunk_time = config.t_end / config.chunks
     meta = dict(
@@ -296,6 +300,7 @@ def simulate(
         meta.update(
             solver=SCHEMES[config.scheme].__name__,
             jacobian_every=jacobian_every if config.scheme == "implicit" else None,
+            linear_solver=config.linear_solver if config.scheme == "implicit" else None,
             dt=dt,
             dt_stability_limit=step.dt_stability_limit,
             dt_over_limit=dt / step.dt_stability_limit,
@@ -340,7 +345,9 @@ def simulate(
         dt0=dt_last,
         dt=dt if thermal else None,
         key=jax.random.PRNGKey(config.seed) if thermal else None,
-        solver=thermal_solver(config.scheme, jacobian_every) if thermal else None,
+        solver=thermal_solver(config.scheme, jacobian_every, config.linear_solver)
+        if thermal
+        else None,
     )
     wall = time.perf_counter()
     for chunk in chunks:

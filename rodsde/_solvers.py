@@ -213,12 +213,15 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
 
 
 def thermal_solver(
-    scheme: str, jacobian_every: int = 1
+    scheme: str, jacobian_every: int = 1, linear_solver: str = "lu"
 ) -> GeometricEulerMaruyama | LinearlyImplicitEulerMaruyama:
     """The solver of a thermal `scheme`: `"explicit"`, `GeometricEulerMaruyama`;
     `"implicit"`, `LinearlyImplicitEulerMaruyama` keeping its Jacobian for
-    `jacobian_every` steps (an integer >= 1, checked for both schemes)."""
-    implicit = LinearlyImplicitEulerMaruyama(jacobian_every=jacobian_every)
+    `jacobian_every` steps and solving with `linear_solver` (both checked for both
+    schemes)."""
+    implicit = LinearlyImplicitEulerMaruyama(
+        jacobian_every=jacobian_every, linear_solver=linear_solver
+    )
     if scheme == "explicit":
         return GeometricEulerMaruyama()
     if scheme == "implicit":

@@ -79,8 +79,8 @@ def solve_shifted(
     b: Float[Array, " state"],
     *,
     rtol: float = 1e-8,
-    restart: int = 30,
-    max_restarts: int = 8,
+    restart: int = 10,
+    max_restarts: int = 20,
 ) -> tuple[Float[Array, " state"], dfx.RESULTS, Array]:
     """x with (I - h J) x = b, by GMRES preconditioned with (I - h J0)^-1 (see the module
     docstring), to a residual below `rtol` times the largest |b_i| in every component.

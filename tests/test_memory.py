@@ -87,3 +87,14 @@ def test_refusal_names_the_largest_n_that_fits(dense):
 def test_bad_n_bonds_is_refused_with_one_line(n_bonds):
     with pytest.raises(ValueError, match=r"^n_bonds must be an integer >= 1, got .*\.$"):
         rs.check_memory(n_bonds, available=2**60)
+
+
+def test_which_runs_form_dense_matrices():
+    from rodsde._memory import forms_dense_matrices
+
+    lanczos, cholesky = rs.LanczosNoise(), rs.CholeskyNoise()
+    assert not forms_dense_matrices(True, "explicit", lanczos)
+    assert not forms_dense_matrices(True, "implicit", lanczos, "gmres")
+    assert forms_dense_matrices(True, "implicit", lanczos)  # the dense LU
+    assert forms_dense_matrices(True, "implicit", cholesky, "gmres")  # the noise
+    assert forms_dense_matrices(False, "explicit", lanczos)  # the deterministic solver

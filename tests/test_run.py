@@ -100,6 +100,9 @@ def test_memory_check_knows_which_runs_form_dense_matrices(tmp_path, monkeypatch
             )
     ds = rs.simulate(lanczos, rs.straight(rod), config, tmp_path / "b.nc")
     assert ds.attrs["noise_method"] == "lanczos" and len(ds["time"]) == 1
+    gmres = dataclasses.replace(config, scheme="implicit", linear_solver="gmres")
+    ds = rs.simulate(lanczos, rs.straight(rod), gmres, tmp_path / "c.nc")
+    assert ds.attrs["linear_solver"] == "gmres" and np.all(np.isfinite(ds["positions"]))
 
 
 @pytest.mark.slow
@@ -342,3 +345,10 @@ def test_jacobian_interval_is_one_unless_asked_and_refused_where_the_turn_is_not
     assert rs.jacobian_interval(lab, 1) == 1
     with pytest.raises(ValueError, match="jacobian_every must be 1 for this rod, got 4: it is"):
         rs.jacobian_interval(lab, 4)
+
+
+def test_linear_solver_is_checked():
+    with pytest.raises(ValueError, match="linear_solver"):
+        rs.RunConfig(t_end=1.0, linear_solver="cg")
+    with pytest.raises(ValueError, match="jacobian_every"):
+        rs.RunConfig(t_end=1.0, linear_solver="gmres", jacobian_every=4)
