@@ -249,9 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--linear-solver",
         choices=("lu", "gmres"),
         default="lu",
-        help="how the implicit scheme solves its linear system: a dense LU (default), or "
-        "preconditioned GMRES with matrix-free products (for long rods; with "
-        "--noise lanczos it forms no dense matrix)",
+        help="how the implicit solvers (zero temperature, and --scheme implicit) solve "
+        "their linear systems: a dense LU (default), or preconditioned GMRES with "
+        "matrix-free products (for long rods; a thermal run then forms no dense matrix "
+        "with --noise lanczos)",
     )
     _add_noise(run)
     run.add_argument(

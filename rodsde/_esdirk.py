@@ -6,7 +6,9 @@ costs about twelve Jacobians; with `VeryChord` (one per step) the convergence te
 on the stage's vector field, meets the drift's round-off, which does not shrink with the
 step, and the steps collapse in bent states. This solver keeps the tableau and its error
 estimate, and solves the stages by a chord iteration in y-space, whose increments are
-measured against the step's own error scale.
+measured against the step's own error scale. With `linear_solver="gmres"` the chord
+matrix is never formed: each iteration solves with it by preconditioned GMRES on the
+term's matrix-free stiff Jacobian (`rodsde._stiff_operator`).
 """
 
 from collections.abc import Callable
@@ -20,6 +22,9 @@ import jax.scipy.linalg as jsl
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
+from ._solvers import _unwrap
+from ._stiff_operator import solve_shifted
+from ._terms import AbstractStiffTerm
 from ._validate import is_integer, is_number
 
 
@@ -68,6 +73,15 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
     - `max_iterations`: chord iterations per stage, at least 1.
     - `refresh_above`: the contraction rate above which `J` is taken again.
     - `keep_jacobian`: whether a step that converged fast keeps `J` for the next.
+    - `linear_solver`: `"lu"` (the dense `I - gamma dt J`, factorised), or `"gmres"`:
+      `J` is the term's matrix-free `stiff_operator` (the term must be an
+      `AbstractStiffTerm`, as the zero-temperature drift of `solve_deterministic` is),
+      and each iteration solves with `I - gamma dt J` by GMRES preconditioned with its
+      banded free-draining part, to `gmres_rtol` times the residual's largest
+      component (or to 1e-3 `kappa` times the error scale, where that is larger); a
+      solve that does not converge fails the step. O(N^2) work and O(N)
+      memory per product instead of the O(N^3) dense factorisation: for long rods.
+    - `gmres_rtol`: that tolerance, in (0, 1).
     """
 
     rtol: Float[ArrayLike, ""] = 1e-6
@@ -76,6 +90,8 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
     max_iterations: int = eqx.field(static=True, default=30)
     refresh_above: float = eqx.field(static=True, default=0.5)
     keep_jacobian: bool = eqx.field(static=True, default=True)
+    linear_solver: str = eqx.field(static=True, default="lu")
+    gmres_rtol: float = eqx.field(static=True, default=1e-8)
 
     tableau: ClassVar[dfx.ButcherTableau] = dfx.Kvaerno5.tableau
     term_structure: ClassVar = dfx.AbstractTerm
@@ -100,6 +116,10 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
             )
         if not isinstance(self.keep_jacobian, bool):
             raise ValueError(f"keep_jacobian must be True or False, got {self.keep_jacobian!r}.")
+        if self.linear_solver not in ("lu", "gmres"):
+            raise ValueError(f"linear_solver must be 'lu' or 'gmres', got {self.linear_solver!r}.")
+        if not (isinstance(self.gmres_rtol, float) and 0 < self.gmres_rtol < 1):
+            raise ValueError(f"gmres_rtol must be a float in (0, 1), got {self.gmres_rtol!r}.")
         if not is_integer(self.max_iterations, 1):
             raise ValueError(
                 f"max_iterations must be an integer >= 1, got {self.max_iterations!r}."
@@ -112,8 +132,12 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         return 5
 
     def init(self, terms, t0, t1, y0, args):
-        # (dt J of the last step, that step, whether the next step may keep it)
-        return jnp.zeros((y0.size, y0.size), y0.dtype), jnp.asarray(t1 - t0), jnp.array(False)
+        # (dt J of the last step, or its operator; that step; whether the next may keep it)
+        if self.linear_solver == "gmres":
+            kept, _ = eqx.partition(_stiff_term(terms).stiff_operator(t0, y0, args), eqx.is_array)
+        else:
+            kept = jnp.zeros((y0.size, y0.size), y0.dtype)
+        return kept, jnp.asarray(t1 - t0), jnp.array(False)
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
@@ -145,10 +169,41 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
         def factor(dt_jac):
             return dt_jac, jsl.lu_factor(eye - gamma * dt_jac)
 
+        kept, kept_dt, keep = solver_state
+        if self.linear_solver == "gmres":
+            term = _stiff_term(terms)
+            _, static = eqx.partition(term.stiff_operator(t0, y0, args), eqx.is_array)
+
+            def take(t, y):  # J as an operator; only its arrays are carried
+                return eqx.partition(term.stiff_operator(t, y, args), eqx.is_array)[0]
+
+            def solve(op, r):
+                op = eqx.combine(op, static)
+                # no residual need be smaller than round-off of the stage's own tolerance
+                floor = 1e-3 * self.kappa * jnp.min(scale)
+                x, result, _ = solve_shifted(
+                    op, gamma * control, r, rtol=self.gmres_rtol, atol=floor
+                )
+                return x, result == dfx.RESULTS.successful
+
+            first = jax.lax.cond(keep, lambda: kept, lambda: take(t0, y0))
+        else:
+
+            def take(t, y):
+                return factor(jacobian(t, y))
+
+            def solve(factors, r):
+                return jsl.lu_solve(factors[1], r), jnp.array(True)
+
+            # A Jacobian kept from the last step is rescaled to this step.
+            first = factor(
+                jax.lax.cond(keep, lambda: kept * (dt / kept_dt), lambda: jacobian(t0, y0))
+            )
+
         scale = self.atol + self.rtol * jnp.abs(y0)
 
         def stage(i, carry):
-            ks, (dt_jac, lu), ok, fastest = carry
+            ks, factors, ok, fastest = carry
             ti = times[i]
             partial = y0 + jnp.asarray(lower)[i] @ ks
             z0 = partial + gamma * jnp.asarray(predictor)[i] @ ks
@@ -158,8 +213,8 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 return ~done & ~failed & (m < self.max_iterations)
 
             def body(inner):
-                z, (dt_jac, lu), previous, _, refreshes, m, _, _ = inner
-                delta = jsl.lu_solve(lu, z - partial - gamma * k_of(ti, z))
+                z, factors, previous, _, refreshes, m, _, _ = inner
+                delta, solved = solve(factors, z - partial - gamma * k_of(ti, z))
                 size = _rms(delta / scale)
                 # the first iteration after a factorisation has no rate of its own yet
                 first = previous == jnp.inf
@@ -169,31 +224,37 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
                 done = tiny | (~first & (rate < 1) & (rate / (1 - rate) * size <= self.kappa))
                 slow = ~first & ~done & (rate > self.refresh_above)
                 refresh = slow & (refreshes < _MAX_REFRESHES)
-                failed = (slow & ~refresh & (rate >= 1)) | ~jnp.all(jnp.isfinite(z))
-                dt_jac, lu = jax.lax.cond(
-                    refresh, lambda: factor(jacobian(ti, z)), lambda: (dt_jac, lu)
-                )
+                failed = (slow & ~refresh & (rate >= 1)) | ~jnp.all(jnp.isfinite(z)) | ~solved
+                factors = jax.lax.cond(refresh, lambda: take(ti, z), lambda: factors)
                 previous = jnp.where(refresh, jnp.inf, size)
                 refreshes = refreshes + jnp.where(refresh, 1, 0)
-                return z, (dt_jac, lu), previous, rate, refreshes, m + 1, done, failed
+                return z, factors, previous, rate, refreshes, m + 1, done, failed
 
             zero, no = jnp.array(0), jnp.array(False)
-            inner = (z0, (dt_jac, lu), jnp.inf, jnp.asarray(0.0, y0.dtype), zero, zero, no, no)
+            inner = (z0, factors, jnp.inf, jnp.asarray(0.0, y0.dtype), zero, zero, no, no)
             z, factors, _, theta, refreshes, _, done, failed = jax.lax.while_loop(cond, body, inner)
             ks = ks.at[i].set((z - partial) / gamma)
             fastest = fastest & (refreshes == 0) & (theta <= _KEEP_BELOW)
             return ks, factors, ok & done & ~failed, fastest
 
-        kept, kept_dt, keep = solver_state
-        # A Jacobian kept from the last step is rescaled to this step.
-        dt_jac = jax.lax.cond(keep, lambda: kept * (dt / kept_dt), lambda: jacobian(t0, y0))
         k0 = k_of(t0, y0)
         ks = jnp.zeros((n_stages,) + y0.shape, y0.dtype).at[0].set(k0)
         yes = jnp.array(True)
-        start = (ks, factor(dt_jac), yes, yes)
-        ks, (dt_jac, _), ok, fastest = jax.lax.fori_loop(1, n_stages, stage, start)
+        start = (ks, first, yes, yes)
+        ks, factors, ok, fastest = jax.lax.fori_loop(1, n_stages, stage, start)
         y1 = y0 + jnp.asarray(tableau.b_sol) @ ks
         y_error = jnp.where(ok, jnp.asarray(tableau.b_error) @ ks, jnp.inf)
         result = dfx.RESULTS.where(ok, dfx.RESULTS.successful, dfx.RESULTS.nonlinear_divergence)
-        state = (dt_jac, dt, fastest & ok & self.keep_jacobian)
+        kept = factors if self.linear_solver == "gmres" else factors[0]
+        state = (kept, dt, fastest & ok & self.keep_jacobian)
         return y1, y_error, dict(y0=y0, y1=y1, k=ks), state, result
+
+
+def _stiff_term(terms) -> AbstractStiffTerm:
+    term = _unwrap(terms)
+    if not isinstance(term, AbstractStiffTerm):
+        raise ValueError(
+            "ChordKvaerno5(linear_solver='gmres') needs an AbstractStiffTerm (a term with a "
+            f"matrix-free stiff_operator), got {type(term).__name__}."
+        )
+    return term

@@ -92,12 +92,14 @@ def _format_bytes(count: int) -> str:
 
 
 def forms_dense_matrices(thermal: bool, scheme: str, noise, linear_solver: str = "lu") -> bool:
-    """Whether a run forms dense 3(N+1) x 3(N+1) matrices: all but a thermal run with a
-    matrix-free noise method (`noise.dense` false) and either the explicit scheme or the
-    implicit one with `linear_solver="gmres"`; the implicit scheme's LU and the
-    deterministic solver factorise dense Jacobians."""
-    matrix_free_step = scheme == "explicit" or (scheme == "implicit" and linear_solver == "gmres")
-    return not (thermal and matrix_free_step) or bool(noise.dense)
+    """Whether a run forms dense 3(N+1) x 3(N+1) matrices. With `linear_solver="gmres"`
+    a zero-temperature run forms none, and a thermal one none where its noise method is
+    matrix-free (`noise.dense` false); with the dense LU only the explicit thermal
+    scheme with matrix-free noise forms none."""
+    if not thermal:
+        return linear_solver != "gmres"
+    matrix_free_step = scheme == "explicit" or linear_solver == "gmres"
+    return not matrix_free_step or bool(noise.dense)
 
 
 def check_memory(n_bonds: int, available: int | None = None, *, dense: bool = True) -> int:
@@ -123,8 +125,9 @@ def check_memory(n_bonds: int, available: int | None = None, *, dense: bool = Tr
             f"this machine has {_format_bytes(available)} available, enough for n_bonds "
             f"<= {_largest(available, dense)}"
             + (
-                f" (n_bonds <= {_largest(available, False)} with LanczosNoise and the "
-                "explicit scheme, which form no dense matrix)."
+                f" (n_bonds <= {_largest(available, False)} run matrix-free: with "
+                "linear_solver='gmres', and LanczosNoise when thermal, or with LanczosNoise "
+                "and the explicit scheme)."
                 if dense
                 else "."
             )

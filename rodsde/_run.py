@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
+from ._esdirk import ChordKvaerno5
 from ._follow import follow, StopRule, TURN_WHEN
 from ._io import open_results, ResultsFile
 from ._memory import check_memory, forms_dense_matrices
@@ -60,8 +61,9 @@ class RunConfig:
     - `jacobian_every`: steps the implicit scheme keeps its Jacobian for (turned with the
       rod in between; see `LinearlyImplicitEulerMaruyama`), an integer >= 1; `None`
       means 1 (`rodsde.jacobian_interval`). The value used is recorded.
-    - `linear_solver`: how the implicit scheme solves its linear system, `"lu"` (dense)
-      or `"gmres"` (matrix-free, for long rods; with `jacobian_every` 1).
+    - `linear_solver`: how the implicit solvers solve their linear systems, `"lu"`
+      (dense) or `"gmres"` (matrix-free, for long rods): the zero-temperature
+      `ChordKvaerno5`, and the implicit thermal scheme (with `jacobian_every` 1).
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
     - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
@@ -250,6 +252,14 @@ def step_report(
     )
 
 
+def _zero_temperature_solver(config: RunConfig) -> ChordKvaerno5 | None:
+    if config.linear_solver == "lu":
+        return None  # `follow`'s default, the same solver
+    # tolerances as arrays, so that other values reuse the compiled solve
+    rtol, atol = jnp.asarray(config.rtol), jnp.asarray(config.atol)
+    return ChordKvaerno5(rtol=rtol, atol=atol, linear_solver=config.linear_solver)
+
+
 def simulate(
     rod: Rod,
     y0,
@@ -309,7 +319,12 @@ def simulate(
             seed=config.seed,
         )
     else:
-        meta.update(solver="ChordKvaerno5 + PIDController", rtol=config.rtol, atol=config.atol)
+        meta.update(
+            solver="ChordKvaerno5 + PIDController",
+            linear_solver=config.linear_solver,
+            rtol=config.rtol,
+            atol=config.atol,
+        )
 
     start, y, dt_last, azimuth = 0, y0, None, None
     if resume and os.path.exists(path):
@@ -347,7 +362,7 @@ def simulate(
         key=jax.random.PRNGKey(config.seed) if thermal else None,
         solver=thermal_solver(config.scheme, jacobian_every, config.linear_solver)
         if thermal
-        else None,
+        else _zero_temperature_solver(config),
     )
     wall = time.perf_counter()
     for chunk in chunks:

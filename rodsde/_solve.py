@@ -20,7 +20,8 @@ from ._jacobian import drift_with_stiff_jacobian
 from ._rod import Rod
 from ._saves import TimedSaves, wrap_angle
 from ._solvers import GeometricEulerMaruyama
-from ._terms import RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
+from ._stiff_operator import StiffOperator
+from ._terms import AbstractStiffTerm, RodDrift, RodNoise, StepTimeDrift, StepTimeNoise
 
 
 __all__ = [
@@ -60,6 +61,25 @@ class Solution(eqx.Module):
 def _implicit_drift(t, y, args):
     rod, frame_rotation = args
     return drift_with_stiff_jacobian(t, y, rod, frame_rotation)
+
+
+class _FrameDrift(AbstractStiffTerm):
+    """The zero-temperature drift, args `(rod, frame_rotation)`, seen from a frame
+    turning at `frame_rotation` about x (rad/tau0), with control dt; its stiff Jacobian
+    is also offered as an operator, for `ChordKvaerno5(linear_solver="gmres")`."""
+
+    def vf(self, t, y, args):
+        return _implicit_drift(t, y, args)
+
+    def contr(self, t0, t1, **kwargs):
+        return t1 - t0
+
+    def prod(self, vf, control):
+        return control * vf
+
+    def stiff_operator(self, t, y, args):
+        rod, frame_rotation = args
+        return StiffOperator.at(rod, t, y, frame_rotation=frame_rotation)
 
 
 def _rotate_about_x(rod: Rod, ys, angles):
@@ -230,7 +250,7 @@ def _solve_deterministic(rod, y0, ts, rtol, atol, dt0, max_steps, solver, frame_
     # `diffeqsolve`: it checks those at run time, in host callbacks that keep the
     # program out of the persistent compilation cache.
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(_implicit_drift),
+        _FrameDrift(),
         TimedSaves(solver, ts, lambda y: azimuth(None, y, None)),
         t0=ts[0],
         t1=ts[-1],

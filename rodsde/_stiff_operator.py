@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._block_tridiagonal import probe_block_tridiagonal
-from ._jacobian import local_force_blocks, stiff_jacobian_product
+from ._jacobian import _frame_velocity, local_force_blocks, stiff_jacobian_product
 from ._mobility import FreeDraining
 from ._rod import Rod
 
@@ -31,25 +31,42 @@ _BEADS_PER_BLOCK = 4  # couplings of the free-draining J reach three beads
 
 class StiffOperator(eqx.Module):
     """`scale` times the stiff Jacobian of `rod` at `positions` (from the local force
-    `blocks`), as products (1/tau0 times `scale`)."""
+    `blocks`), seen from a frame turning at `frame_rotation` about x (rad/tau0), as
+    products (1/tau0 times `scale`)."""
 
     rod: Rod
     positions: Float[Array, "beads 3"]
     blocks: tuple[Array, Array]
     scale: Float[Array, ""]
+    frame_rotation: Float[Array, ""]
 
     @classmethod
-    def at(cls, rod: Rod, t: Float[ArrayLike, ""], y: Float[Array, " state"], scale=1.0):
+    def at(
+        cls,
+        rod: Rod,
+        t: Float[ArrayLike, ""],
+        y: Float[Array, " state"],
+        scale: Float[ArrayLike, ""] = 1.0,
+        frame_rotation: Float[ArrayLike, ""] = 0.0,
+    ):
         r, _ = rod.configuration(t, y)
-        return cls(rod, r, local_force_blocks(rod, t, y), jnp.asarray(scale, y.dtype))
+        return cls(
+            rod,
+            r,
+            local_force_blocks(rod, t, y),
+            jnp.asarray(scale, y.dtype),
+            jnp.asarray(frame_rotation, y.dtype),
+        )
 
     def mv(self, v: Float[Array, " state"]) -> Float[Array, " state"]:
-        return self.scale * stiff_jacobian_product(self.rod, self.positions, self.blocks, v)
+        product = stiff_jacobian_product(self.rod, self.positions, self.blocks, v)
+        return self.scale * (product - _frame_velocity(self.rod, v, self.frame_rotation))
 
     def local_mv(self, v: Float[Array, " state"]) -> Float[Array, " state"]:
         """The product with the free-draining mobility: the banded part."""
         rod, free = self.rod, FreeDraining()
-        return self.scale * stiff_jacobian_product(rod, self.positions, self.blocks, v, free)
+        product = stiff_jacobian_product(rod, self.positions, self.blocks, v, free)
+        return self.scale * (product - _frame_velocity(rod, v, self.frame_rotation))
 
 
 def _order(rod: Rod) -> np.ndarray:
@@ -79,11 +96,13 @@ def solve_shifted(
     b: Float[Array, " state"],
     *,
     rtol: float = 1e-8,
+    atol: Float[ArrayLike, ""] = 0.0,
     restart: int = 10,
     max_restarts: int = 20,
 ) -> tuple[Float[Array, " state"], dfx.RESULTS, Array]:
     """x with (I - h J) x = b, by GMRES preconditioned with (I - h J0)^-1 (see the module
-    docstring), to a residual below `rtol` times the largest |b_i| in every component.
+    docstring), to a residual below `rtol` times the largest |b_i|, or `atol` where that
+    is larger (for a `b` near round-off), in every component.
 
     Returns x, a `diffrax.RESULTS` code (lineax's, where GMRES has not converged within
     `max_restarts` cycles of `restart` iterations) and the number of cycles taken."""
@@ -101,9 +120,9 @@ def solve_shifted(
     structure = jnp.zeros_like(b)
     operator = lx.FunctionLinearOperator(lambda v: v - h * op.mv(v), structure)
     preconditioner = lx.FunctionLinearOperator(precondition, structure)
-    scale = jnp.maximum(jnp.max(jnp.abs(b)), 1e-300)
+    tolerance = jnp.maximum(rtol * jnp.max(jnp.abs(b)), jnp.maximum(atol, 1e-300))
     solver = lx.GMRES(
-        rtol=0.0, atol=rtol * scale, restart=restart, max_steps=max_restarts,
+        rtol=0.0, atol=tolerance, restart=restart, max_steps=max_restarts,
         stagnation_iters=max_restarts,
     )  # fmt: skip
     sol = lx.linear_solve(

@@ -20,10 +20,20 @@ from ._rod import Rod
 from ._stiff_operator import StiffOperator
 
 
-__all__ = ["AbstractRodDrift", "RodDrift", "RodNoise"]
+__all__ = ["AbstractRodDrift", "AbstractStiffTerm", "RodDrift", "RodNoise"]
 
 
-class AbstractRodDrift(dfx.AbstractTerm):
+class AbstractStiffTerm(dfx.AbstractTerm):
+    """A term whose vector field has a stiff Jacobian that implicit solvers may use
+    without forming it, as a matrix-free `StiffOperator`."""
+
+    @abc.abstractmethod
+    def stiff_operator(self, t, y: Float[Array, " state"], args) -> StiffOperator:
+        """The stiff part of d(vf)/dy (1/tau0, per unit of control) at `(t, y)`, as a
+        matrix-free operator with its banded part."""
+
+
+class AbstractRodDrift(AbstractStiffTerm):
     """Drift of a filament state `y` (shape `(state,)`, as `Rod.pack`), with control
     dt = t1 - t0. The geometric schemes take one step as
     `advance(t0, t1, y0, (rates + ito_drift) dt + noise)`."""
@@ -52,10 +62,6 @@ class AbstractRodDrift(dfx.AbstractTerm):
         self, t, y: Float[Array, " state"], args, dense: bool
     ) -> Float[Array, "state state"]:
         """The stiff part of d(vf)/dy (1/tau0), as `rodsde.stiff_jacobian`."""
-
-    @abc.abstractmethod
-    def stiff_operator(self, t, y: Float[Array, " state"], args) -> StiffOperator:
-        """`stiff_jacobian` as a matrix-free operator, with its banded part."""
 
     @abc.abstractmethod
     def axial_rotation(

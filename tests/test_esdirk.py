@@ -133,6 +133,27 @@ def test_the_rod_run_converges_to_a_tight_reference():
     assert np.abs(ours.ys - reference.ys).max() < 3e-3
 
 
+@pytest.mark.parametrize("frame_rotation", [0.0, 3.0])
+def test_gmres_stages_take_the_lu_steps(frame_rotation):
+    # The same chord iteration with (I - gamma dt J) applied by GMRES to 1e-10 instead
+    # of factorised: the same steps, and states within the run's own tolerance.
+    rod, y0, ts = _growth_run()
+    gmres = rs.ChordKvaerno5(linear_solver="gmres", gmres_rtol=1e-10)
+    lu = rs.solve_deterministic(rod, y0, ts, frame_rotation=frame_rotation)
+    ours = rs.solve_deterministic(rod, y0, ts, frame_rotation=frame_rotation, solver=gmres)
+    assert ours.result == dfx.RESULTS.successful == lu.result
+    assert int(ours.num_steps) == int(lu.num_steps)
+    assert np.abs(ours.ys - lu.ys).max() < 1e-6
+
+
+def test_gmres_stages_need_a_stiff_term():
+    with pytest.raises(ValueError, match="needs an AbstractStiffTerm .*, got ODETerm"):
+        dfx.diffeqsolve(
+            dfx.ODETerm(_linear), rs.ChordKvaerno5(linear_solver="gmres"), 0.0, 1.0, 0.1,
+            jnp.array([1.0, -2.0, 0.5]), args=_stiff_matrix(),
+        )  # fmt: skip
+
+
 @pytest.mark.slow
 def test_the_rod_run_is_as_accurate_as_kvaerno5_newton():
     # Against the same reference, as close as Diffrax's Kvaerno5 with Newton stages
@@ -156,6 +177,8 @@ def test_the_rod_run_is_as_accurate_as_kvaerno5_newton():
         (dict(kappa=1.0), r"kappa must be a number in \(0, 1\)"),
         (dict(max_iterations=0), "max_iterations must be an integer >= 1"),
         (dict(refresh_above=1.5), r"refresh_above must be a number in \(0, 1\)"),
+        (dict(linear_solver="cg"), "linear_solver must be 'lu' or 'gmres', got 'cg'"),
+        (dict(gmres_rtol=1.5), r"gmres_rtol must be a float in \(0, 1\)"),
     ],
 )
 def test_bad_settings_are_refused_in_one_line(kwargs, message):

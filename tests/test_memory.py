@@ -18,7 +18,7 @@ def test_check_memory():
     # noise, explicit scheme) N = 3000 fits where the dense matrices do not.
     gib = 2**30
     with pytest.raises(
-        ValueError, match=r"enough for n_bonds <= (\d+) \(n_bonds <= (\d+) with"
+        ValueError, match=r"enough for n_bonds <= (\d+) \(n_bonds <= (\d+) run matrix-free"
     ) as e:
         rs.check_memory(3000, available=2 * gib)
     largest, matrix_free = map(
@@ -97,4 +97,5 @@ def test_which_runs_form_dense_matrices():
     assert not forms_dense_matrices(True, "implicit", lanczos, "gmres")
     assert forms_dense_matrices(True, "implicit", lanczos)  # the dense LU
     assert forms_dense_matrices(True, "implicit", cholesky, "gmres")  # the noise
-    assert forms_dense_matrices(False, "explicit", lanczos)  # the deterministic solver
+    assert forms_dense_matrices(False, "explicit", lanczos)  # the deterministic solver ...
+    assert not forms_dense_matrices(False, "explicit", cholesky, "gmres")  # ... unless GMRES

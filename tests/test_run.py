@@ -352,3 +352,20 @@ def test_linear_solver_is_checked():
         rs.RunConfig(t_end=1.0, linear_solver="cg")
     with pytest.raises(ValueError, match="jacobian_every"):
         rs.RunConfig(t_end=1.0, linear_solver="gmres", jacobian_every=4)
+
+
+def test_zero_temperature_run_by_gmres_forms_no_dense_matrix(tmp_path, monkeypatch):
+    # With room for N = 4's pair arrays but not its dense matrices: refused with the LU,
+    # run with GMRES, to the same frames within the run's tolerance.
+    from rodsde import _memory
+
+    rod = rs.Rod(n_bonds=4, bend_modulus=40.0, twist_modulus=70.0, drive=2.0)
+    config = rs.RunConfig(t_end=0.05, chunks=1, saves_per_chunk=2)
+    lu = rs.simulate(rod, rs.arc(rod, 0.3), config, tmp_path / "lu.nc")
+    monkeypatch.setattr(_memory, "_available", lambda: 18000)
+    with pytest.raises(ValueError, match=r"^n_bonds = 4 needs about .* dense mobility"):
+        rs.simulate(rod, rs.arc(rod, 0.3), config, tmp_path / "refused.nc")
+    gmres = dataclasses.replace(config, linear_solver="gmres")
+    ds = rs.simulate(rod, rs.arc(rod, 0.3), gmres, tmp_path / "gmres.nc")
+    assert ds.attrs["linear_solver"] == "gmres" and lu.attrs["linear_solver"] == "lu"
+    np.testing.assert_allclose(ds["positions"], lu["positions"], rtol=0, atol=1e-6)

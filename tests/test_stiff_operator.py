@@ -61,3 +61,20 @@ def test_gmres_solves_the_shifted_system(getkey, h):
     a = jnp.eye(rod.state_size) - h * rs.stiff_jacobian(rod, 0.0, y)
     assert result == dfx.RESULTS.successful
     np.testing.assert_allclose(a @ x, b, rtol=0, atol=1e-7 * float(jnp.max(jnp.abs(b))))
+
+
+def test_the_turning_frame_enters_both_products(getkey):
+    # d/dy of the drift seen from a frame turning at Omega: J - Omega x_hat cross
+    from rodsde._jacobian import drift_with_stiff_jacobian
+
+    rod, y = _bent_rod("clamped", getkey())
+    op = StiffOperator.at(rod, 0.3, y, frame_rotation=7.0)
+    v = jax.random.normal(getkey(), (rod.state_size,))
+    _, dense = jax.jvp(lambda z: drift_with_stiff_jacobian(0.3, z, rod, 7.0), (y,), (v,))
+    scale = float(jnp.max(abs(dense)))
+    np.testing.assert_allclose(eqx.filter_jit(op.mv)(v), dense, rtol=0, atol=1e-12 * scale)
+    free = eqx.tree_at(lambda r: r.mobility, rod, rs.FreeDraining())
+    _, local = jax.jvp(lambda z: drift_with_stiff_jacobian(0.3, z, free, 7.0), (y,), (v,))
+    np.testing.assert_allclose(
+        op.local_mv(v), local, rtol=0, atol=1e-12 * float(jnp.max(abs(local)))
+    )
