@@ -8,7 +8,8 @@ twist differences psi_k - psi_{k-1} (the twist angles themselves accumulate the
 kinematic twist from the base) and with each bead's coordinates together, it is block
 tridiagonal in blocks of four beads, read from 48 products and solved in O(N). Rotne-
 Prager hydrodynamics only rescales the local rates by O(1) factors, so GMRES on the
-preconditioned system needs a handful of iterations at any step size.
+preconditioned system needs about as many iterations at any step size and N: 40-60 to
+1e-8 (`benchmarks/implicit_large_n.py`), the long-range coupling that J0 leaves out.
 """
 
 import diffrax as dfx
@@ -18,13 +19,13 @@ import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._block_tridiagonal import probe_block_tridiagonal
+from ._block_tridiagonal import BlockTridiagonalLU, probe_block_tridiagonal
 from ._jacobian import _frame_velocity, local_force_blocks, stiff_jacobian_product
 from ._mobility import FreeDraining
 from ._rod import Rod
 
 
-__all__ = ["StiffOperator", "solve_shifted"]
+__all__ = ["StiffOperator", "shifted_preconditioner", "solve_shifted"]
 
 _BEADS_PER_BLOCK = 4  # couplings of the free-draining J reach three beads
 
@@ -90,6 +91,18 @@ def _from_local(rod: Rod, w):
     return v.at[n3:].set(jnp.cumsum(v[n3:]))
 
 
+def shifted_preconditioner(op: StiffOperator, h: Float[ArrayLike, ""]) -> BlockTridiagonalLU:
+    """(I - h J0) factorised, J0 the free-draining part of `op`, in the local ordering
+    (twist differences, bead by bead): 48 banded products and O(N) work."""
+    rod = op.rod
+
+    def local(w):
+        return _to_local(rod, _from_local(rod, w) - h * op.local_mv(_from_local(rod, w)))
+
+    blocks = probe_block_tridiagonal(local, rod.state_size, 4 * _BEADS_PER_BLOCK, op.scale.dtype)
+    return blocks.factor()
+
+
 def solve_shifted(
     op: StiffOperator,
     h: Float[ArrayLike, ""],
@@ -99,20 +112,18 @@ def solve_shifted(
     atol: Float[ArrayLike, ""] = 0.0,
     restart: int = 10,
     max_restarts: int = 20,
+    preconditioner: BlockTridiagonalLU | None = None,
 ) -> tuple[Float[Array, " state"], dfx.RESULTS, Array]:
     """x with (I - h J) x = b, by GMRES preconditioned with (I - h J0)^-1 (see the module
     docstring), to a residual below `rtol` times the largest |b_i|, or `atol` where that
     is larger (for a `b` near round-off), in every component.
 
+    `preconditioner`: `shifted_preconditioner(op, h)`, where several systems share it.
+
     Returns x, a `diffrax.RESULTS` code (lineax's, where GMRES has not converged within
     `max_restarts` cycles of `restart` iterations) and the number of cycles taken."""
     rod = op.rod
-    size = b.shape[0]
-
-    def local(w):
-        return _to_local(rod, _from_local(rod, w) - h * op.local_mv(_from_local(rod, w)))
-
-    lu = probe_block_tridiagonal(local, size, 4 * _BEADS_PER_BLOCK, b.dtype).factor()
+    lu = shifted_preconditioner(op, h) if preconditioner is None else preconditioner
 
     def precondition(v):
         return _from_local(rod, lu.solve(_to_local(rod, v)))

@@ -133,16 +133,19 @@ def test_the_rod_run_converges_to_a_tight_reference():
     assert np.abs(ours.ys - reference.ys).max() < 3e-3
 
 
-@pytest.mark.parametrize("frame_rotation", [0.0, 3.0])
-def test_gmres_stages_take_the_lu_steps(frame_rotation):
-    # The same chord iteration with (I - gamma dt J) applied by GMRES to 1e-10 instead
-    # of factorised: the same steps, and states within the run's own tolerance.
+@pytest.mark.parametrize("frame_rotation, gmres_rtol", [(0.0, 1e-10), (3.0, 1e-10), (0.0, 1e-4)])
+def test_gmres_stages_take_the_lu_steps(frame_rotation, gmres_rtol):
+    # The same chord iteration with (I - gamma dt J) applied by GMRES instead of
+    # factorised: at 1e-10 the same steps, and at the default 1e-4 as many to 2 %;
+    # states within the run's own tolerance.
     rod, y0, ts = _growth_run()
-    gmres = rs.ChordKvaerno5(linear_solver="gmres", gmres_rtol=1e-10)
+    gmres = rs.ChordKvaerno5(linear_solver="gmres", gmres_rtol=gmres_rtol)
     lu = rs.solve_deterministic(rod, y0, ts, frame_rotation=frame_rotation)
     ours = rs.solve_deterministic(rod, y0, ts, frame_rotation=frame_rotation, solver=gmres)
     assert ours.result == dfx.RESULTS.successful == lu.result
-    assert int(ours.num_steps) == int(lu.num_steps)
+    assert abs(int(ours.num_steps) - int(lu.num_steps)) <= 0.02 * int(lu.num_steps)
+    if gmres_rtol == 1e-10:
+        assert int(ours.num_steps) == int(lu.num_steps)
     assert np.abs(ours.ys - lu.ys).max() < 1e-6
 
 
