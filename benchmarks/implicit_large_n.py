@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
-from scaling import ARC, exponent, OMEGA_RATIO, per_call, PERSISTENCE, temp_mib
+from scaling import ARC, CASE, exponent, OMEGA_RATIO, per_call, PERSISTENCE, temp_mib
 
 import rodsde as rs
 from rodsde._solve import _FrameDrift
@@ -123,15 +123,7 @@ def main(argv=None):
         )  # fmt: skip
     sizes = [r["n_bonds"] for r in rows]
     result = dict(
-        case=dict(
-            persistence_ratio=PERSISTENCE,
-            omega_ratio=OMEGA_RATIO,
-            arc=ARC,
-            base="clamped",
-            mobility="RotnePrager",
-            noise="LanczosNoise()",
-            dt="0.8 / omega_c",
-        ),  # fmt: skip
+        case=dict(CASE, noise="LanczosNoise()", dt="0.8 / omega_c", chord_dt="1e-4 tau0"),
         clock="wall time (perf_counter), best of repeats, compilation excluded",
         rows=rows,
         exponents_100_to_1000={

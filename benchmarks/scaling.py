@@ -50,6 +50,10 @@ import rodsde as rs
 
 
 PERSISTENCE, OMEGA_RATIO, ARC = 1e3, 1.2, 0.3
+CASE = dict(
+    persistence_ratio=PERSISTENCE, omega_ratio=OMEGA_RATIO, arc=ARC, base="clamped",
+    mobility="RotnePrager",
+)  # fmt: skip
 
 
 def per_call(f, y0, budget, repeats):
@@ -168,14 +172,7 @@ def main(argv=None):
     }
     lanczos_1000 = next((r["step_ms_lanczos"] for r in rows if r["n_bonds"] == 1000), None)
     result = dict(
-        case=dict(
-            persistence_ratio=PERSISTENCE,
-            omega_ratio=OMEGA_RATIO,
-            arc=ARC,
-            base="clamped",
-            mobility="RotnePrager",
-            lanczos=lanczos.settings(),
-        ),
+        case=dict(CASE, lanczos=lanczos.settings()),
         clock="wall time (perf_counter), best of repeats, compilation excluded",
         rows=rows,
         exponents_100_to_1000=exponents,

@@ -7,6 +7,7 @@ import pytest
 from jaxtyping import Array
 
 import rodsde as rs
+from rodsde._stiff_operator import StiffOperator
 from rodsde._terms import StepTimeDrift, StepTimeNoise
 
 from .helpers import random_configuration, random_rod
@@ -173,6 +174,10 @@ class _Probe(rs.AbstractRodDrift):
     def stiff_jacobian(self, t, y, args, dense):
         return t * jnp.eye(y.size)
 
+    def stiff_operator(self, t, y, args):
+        rod = rs.Rod(n_bonds=2, bend_modulus=10.0, twist_modulus=20.0)
+        return StiffOperator.at(rod, t, rs.straight(rod), scale=t)
+
     def axial_rotation(self, y_from, y_to):
         return jnp.sum(y_to - y_from)
 
@@ -192,6 +197,7 @@ def test_local_time_terms_are_the_terms_in_units_of_the_step(getkey):
     np.testing.assert_allclose(local.rates(s, y, None), DT * (2 * t + y), rtol=1e-15)
     np.testing.assert_allclose(local.ito_drift(s, y, None), DT * (3 * t + y), rtol=1e-15)
     np.testing.assert_allclose(local.stiff_jacobian(s, y, None, True), DT * t * jnp.eye(2))
+    assert float(local.stiff_operator(s, y, None).scale) == pytest.approx(DT * t, rel=1e-15)
     np.testing.assert_allclose(local.advance(s, s + 1, y, y), 2 * y + jnp.array([t, t + DT]))
     # rotations about the axis do not involve time: passed through unchanged
     assert float(local.axial_rotation(y, 2 * y)) == float(jnp.sum(y))
