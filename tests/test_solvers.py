@@ -163,6 +163,10 @@ class _ScaledDrift(rs.AbstractRodDrift):
     def stiff_jacobian(self, t, y, args, dense):
         return self.scale * self.drift.stiff_jacobian(t, y, args, dense)
 
+    def stiff_operator(self, t, y, args):
+        op = self.drift.stiff_operator(t, y, args)
+        return eqx.tree_at(lambda o: o.scale, op, self.scale * op.scale)
+
     def axial_rotation(self, y_from, y_to):
         return self.drift.axial_rotation(y_from, y_to)
 
@@ -194,10 +198,11 @@ def test_solvers_step_the_drift_they_are_given():
     terms = dfx.MultiTerm(rs.RodDrift(rod), rs.RodNoise(rod, path))
     own = eqx.filter_jit(explicit.step)(terms, 0.25, 0.25 + dt, y0, None, None, False)[0]
     np.testing.assert_allclose(own, y[1.0], rtol=0, atol=1e-15)
-    # without drift the implicit scheme has J = 0 too: the same noise-only step
-    np.testing.assert_allclose(
-        step(rs.LinearlyImplicitEulerMaruyama(), jnp.asarray(0.0)), y[0.0], rtol=0, atol=1e-14
-    )
+    # without drift the implicit scheme has J = 0 too: the same noise-only step, with
+    # either linear solver
+    for linear_solver in ("lu", "gmres"):
+        implicit = rs.LinearlyImplicitEulerMaruyama(linear_solver=linear_solver)
+        np.testing.assert_allclose(step(implicit, jnp.asarray(0.0)), y[0.0], rtol=0, atol=1e-14)
     # and diffeqsolve passes the given drift through to the scheme
     sol = dfx.diffeqsolve(
         dfx.MultiTerm(_ScaledDrift(rs.RodDrift(rod), 2.0), rs.RodNoise(rod, path)),
