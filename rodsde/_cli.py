@@ -14,7 +14,7 @@ import numpy as np
 
 from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
 from ._memory import check_memory, forms_dense_matrices
-from ._solvers import JACOBIAN_EVERY
+from ._solvers import JACOBIAN_EVERY, LINEAR_SOLVERS
 
 
 DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
@@ -247,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--linear-solver",
-        choices=("lu", "gmres"),
+        choices=LINEAR_SOLVERS,
         default="lu",
         help="how the implicit solvers (zero temperature, and --scheme implicit) solve "
         "their linear systems: a dense LU (default), or preconditioned GMRES with "

@@ -22,7 +22,7 @@ import jax.scipy.linalg as jsl
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
-from ._solvers import _unwrap
+from ._solvers import _unwrap, check_linear_solver
 from ._stiff_operator import shifted_preconditioner, solve_shifted
 from ._terms import AbstractStiffTerm
 from ._validate import is_integer, is_number
@@ -118,10 +118,7 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
             )
         if not isinstance(self.keep_jacobian, bool):
             raise ValueError(f"keep_jacobian must be True or False, got {self.keep_jacobian!r}.")
-        if self.linear_solver not in ("lu", "gmres"):
-            raise ValueError(f"linear_solver must be 'lu' or 'gmres', got {self.linear_solver!r}.")
-        if not (isinstance(self.gmres_rtol, float) and 0 < self.gmres_rtol < 1):
-            raise ValueError(f"gmres_rtol must be a float in (0, 1), got {self.gmres_rtol!r}.")
+        check_linear_solver(self.linear_solver, self.gmres_rtol)
         if not is_integer(self.max_iterations, 1):
             raise ValueError(
                 f"max_iterations must be an integer >= 1, got {self.max_iterations!r}."

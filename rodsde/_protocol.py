@@ -19,7 +19,7 @@ from ._follow import follow, StopRule
 from ._parameters import check, RunParameters
 from ._run import choose_thermal_step
 from ._solve import jacobian_interval
-from ._solvers import thermal_solver
+from ._solvers import check_thermal_scheme, thermal_solver
 from ._states import classify, FOLD_EXTENSION, OVERWHIRLING, TWIRLING
 from ._steady import steady_point, SteadyRun
 from ._validate import is_integer, is_number
@@ -53,11 +53,6 @@ _SERIES = {
 def _positive(name, value):
     if not (is_number(value) and value > 0):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}.")
-
-
-def _check_scheme(scheme, jacobian_every):
-    """The thermal scheme and its Jacobian interval (`None`: 1), as `thermal_solver`."""
-    thermal_solver(scheme, 1 if jacobian_every is None else jacobian_every)
 
 
 def _count(name, value, minimum=1):
@@ -286,7 +281,7 @@ class ThermalHold(AbstractProtocol):
             _positive("dt", self.dt)
         if not (isinstance(self.dt_safety, int | float) and 0 < self.dt_safety <= 1):
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
-        _check_scheme(self.scheme, self.jacobian_every)
+        check_thermal_scheme(self.scheme, self.jacobian_every)
 
     def outputs(self):
         out = dict(

@@ -16,11 +16,11 @@ from ._analysis import level_means
 from ._ensemble import FoldStop, MemberRun
 from ._observables import Observables, rate
 from ._parameters import RunParameters
-from ._protocol import _check_scheme, _count, _positive, AbstractProtocol, Output
+from ._protocol import _count, _positive, AbstractProtocol, Output
 from ._ramp import Ramp, RampRun, run_ramps
 from ._run import displacement_substeps
 from ._solve import jacobian_interval
-from ._solvers import thermal_solver
+from ._solvers import check_thermal_scheme, thermal_solver
 
 
 __all__ = ["ThermalRamp"]
@@ -112,7 +112,7 @@ class ThermalRamp(AbstractProtocol):
             _count("count", self.count)
             if not math.isfinite(self.step):
                 raise ValueError(f"step must be finite, got {self.step!r}.")
-        _check_scheme(self.scheme, self.jacobian_every)
+        check_thermal_scheme(self.scheme, self.jacobian_every)
         if not (math.isfinite(self.max_displacement) and self.max_displacement >= 0):
             raise ValueError(
                 f"max_displacement must be finite and >= 0, got {self.max_displacement!r}."

@@ -18,8 +18,9 @@ from ._io import open_results, ResultsFile
 from ._memory import check_memory, forms_dense_matrices
 from ._rod import Rod
 from ._shapes import twirling_state
-from ._solve import jacobian_interval, max_stable_step
+from ._solve import default_ode_solver, jacobian_interval, max_stable_step
 from ._solvers import (
+    check_thermal_scheme,
     GeometricEulerMaruyama,
     LinearlyImplicitEulerMaruyama,
     thermal_solver,
@@ -99,8 +100,7 @@ class RunConfig:
             raise ValueError(f"scheme must be one of {tuple(SCHEMES)}, got {self.scheme!r}.")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 (tau0), got {self.dt!r}.")
-        every = 1 if self.jacobian_every is None else self.jacobian_every
-        thermal_solver(self.scheme, every, self.linear_solver)  # checks both
+        check_thermal_scheme(self.scheme, self.jacobian_every, self.linear_solver)
         if not 0 < self.dt_safety <= 1:
             raise ValueError(f"dt_safety must be in (0, 1], got {self.dt_safety!r}.")
         for name in ("rtol", "atol"):
@@ -257,7 +257,7 @@ def _zero_temperature_solver(config: RunConfig) -> ChordKvaerno5 | None:
         return None  # `follow`'s default, the same solver
     # tolerances as arrays, so that other values reuse the compiled solve
     rtol, atol = jnp.asarray(config.rtol), jnp.asarray(config.atol)
-    return ChordKvaerno5(rtol=rtol, atol=atol, linear_solver=config.linear_solver)
+    return default_ode_solver(rtol, atol, config.linear_solver)
 
 
 def simulate(

@@ -144,11 +144,12 @@ def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
 
 
 def default_ode_solver(
-    rtol: Float[ArrayLike, ""] = 1e-6, atol: Float[ArrayLike, ""] = 1e-6
+    rtol: Float[ArrayLike, ""] = 1e-6, atol: Float[ArrayLike, ""] = 1e-6, linear_solver: str = "lu"
 ) -> dfx.AbstractSolver:
     """`ChordKvaerno5` at the step tolerances `rtol`, `atol`: Kvaerno5's L-stable ESDIRK
     tableau (order 5) with one (cheap, stiff) Jacobian and one LU per step, taken again
-    within a step only where the chord iteration converges slowly.
+    within a step only where the chord iteration converges slowly (`linear_solver`:
+    `"lu"`, or `"gmres"` for the matrix-free stage solves of long rods).
 
     Diffrax's `Kvaerno5` with a Newton root finder (a Jacobian and an LU at every
     iteration, tolerances 1e-2 in f-space) is as accurate; on the default run it takes
@@ -159,7 +160,7 @@ def default_ode_solver(
     for it. Diffrax's `VeryChord` (one Jacobian per step, its convergence measured in
     f-space) meets the drift's round-off in bent states and its steps collapse.
     """
-    return ChordKvaerno5(rtol=rtol, atol=atol)
+    return ChordKvaerno5(rtol=rtol, atol=atol, linear_solver=linear_solver)
 
 
 def solve_deterministic(

@@ -34,6 +34,23 @@ Fig. 1(f) quick ramp folded at once (`benchmarks/jacobian_reuse.py`,
 `benchmarks/transition_frequency.py --jacobian-every`, `docs/solvers.md`)."""
 
 
+LINEAR_SOLVERS = ("lu", "gmres")
+
+
+def check_linear_solver(linear_solver: str, gmres_rtol: float) -> None:
+    """The linear-solver settings of the implicit solvers, one line each where wrong."""
+    if linear_solver not in LINEAR_SOLVERS:
+        raise ValueError(f"linear_solver must be 'lu' or 'gmres', got {linear_solver!r}.")
+    if not (isinstance(gmres_rtol, float) and 0 < gmres_rtol < 1):
+        raise ValueError(f"gmres_rtol must be a float in (0, 1), got {gmres_rtol!r}.")
+
+
+def check_thermal_scheme(scheme: str, jacobian_every: int | None, linear_solver: str = "lu"):
+    """The thermal scheme's settings (`jacobian_every=None`: 1), as `thermal_solver`
+    checks them."""
+    thermal_solver(scheme, 1 if jacobian_every is None else jacobian_every, linear_solver)
+
+
 def _unwrap(term):
     # `diffeqsolve` wraps each term to normalise the direction of time; these schemes
     # step forwards only, and need the drift's own methods.
@@ -158,14 +175,11 @@ class LinearlyImplicitEulerMaruyama(dfx.AbstractItoSolver):
         every = self.jacobian_every
         if not (isinstance(every, int) and is_integer(every, 1)):
             raise ValueError(f"jacobian_every must be an integer >= 1, got {every!r}.")
-        if self.linear_solver not in ("lu", "gmres"):
-            raise ValueError(f"linear_solver must be 'lu' or 'gmres', got {self.linear_solver!r}.")
+        check_linear_solver(self.linear_solver, self.gmres_rtol)
         if self.linear_solver == "gmres" and (every != 1 or self.dense_jacobian):
             raise ValueError(
                 "linear_solver='gmres' needs jacobian_every = 1 and dense_jacobian = False."
             )
-        if not (isinstance(self.gmres_rtol, float) and 0 < self.gmres_rtol < 1):
-            raise ValueError(f"gmres_rtol must be a float in (0, 1), got {self.gmres_rtol!r}.")
 
     def order(self, terms):
         return 1
