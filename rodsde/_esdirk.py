@@ -82,8 +82,9 @@ class ChordKvaerno5(dfx.AbstractAdaptiveSolver):
       solve that does not converge fails the step. O(N^2) work and O(N)
       memory per product instead of the O(N^3) dense factorisation: for long rods.
     - `gmres_rtol`: that tolerance, in (0, 1). The chord iteration is inexact anyway
-      and measures its own convergence, so a loose one suffices: at 1e-4 the steps'
-      error estimates agree with the LU's to 1e-12 relative, at 1e-2 to 1e-9.
+      and measures its own convergence, so a loose one suffices: in one step of the
+      N = 100 arc the error estimate agreed with the LU's to 1e-13 relative at 1e-4
+      and to 2e-12 at 1e-2 (a run is tested against the LU's steps at 1e-4).
     """
 
     rtol: Float[ArrayLike, ""] = 1e-6
