@@ -133,7 +133,10 @@ def test_the_rod_run_converges_to_a_tight_reference():
     assert np.abs(ours.ys - reference.ys).max() < 3e-3
 
 
-@pytest.mark.parametrize("frame_rotation, gmres_rtol", [(0.0, 1e-10), (3.0, 1e-10), (0.0, 1e-4)])
+@pytest.mark.parametrize(
+    "frame_rotation, gmres_rtol",
+    [pytest.param(0.0, 1e-10, marks=pytest.mark.slow), (3.0, 1e-10), (0.0, 1e-4)],
+)
 def test_gmres_stages_take_the_lu_steps(frame_rotation, gmres_rtol):
     # The same chord iteration with (I - gamma dt J) applied by GMRES instead of
     # factorised: at 1e-10 the same steps, and at the default 1e-4 as many to 2 %;

@@ -354,6 +354,7 @@ def test_linear_solver_is_checked():
         rs.RunConfig(t_end=1.0, linear_solver="gmres", jacobian_every=4)
 
 
+@pytest.mark.slow  # three compilations, ~35 s; the memory rule itself is in test_memory
 def test_zero_temperature_run_by_gmres_forms_no_dense_matrix(tmp_path, monkeypatch):
     # With room for N = 4's pair arrays but not its dense matrices: refused with the LU,
     # run with GMRES, to the same frames within the run's tolerance.
