@@ -299,8 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--lab-frame",
         action="store_true",
         help="zero temperature: solve every chunk in the lab frame (default: once the "
-        "rod is bent, R/L > 0.05, each chunk turns with its crankshaft frequency, "
-        "where the whirling rod is nearly at rest and the solver's steps are ~10x longer)",
+        "rod is bent, a bead farther than 0.05 L from the axis, each chunk turns with its "
+        "crankshaft frequency, where the whirling rod is nearly at rest and the solver's "
+        "steps are ~10x longer)",
     )
     run.add_argument(
         "--animate",

@@ -22,7 +22,7 @@ import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from ._exported import disk_cached
-from ._observables import crankshaft_frequency, end_radius, Observables, observables, rate
+from ._observables import crankshaft_frequency, Observables, observables, rate
 from ._rod import Rod
 from ._solve import solve_deterministic, solve_thermal, turning_frame_refusal
 from ._states import FOLD_EXTENSION, is_straight
@@ -30,7 +30,9 @@ from ._states import FOLD_EXTENSION, is_straight
 
 __all__ = ["StopRule", "Chunk", "follow", "frame_rate", "Trajectory", "collect"]
 
-TURN_WHEN = 0.05  # R/L above which a zero-temperature chunk turns with the rod
+# r_max/L above which a zero-temperature chunk turns with the rod, r_max the largest
+# distance of a bead from the axis
+TURN_WHEN = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,7 +100,8 @@ class Chunk(eqx.Module):
 
 def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float | None) -> float:
     """Rotation rate of the frame a zero-temperature chunk starting at (t, y) is solved in:
-    the instantaneous crankshaft frequency once R/L > `turn_when`, else 0 (the lab); 0 for
+    the instantaneous crankshaft frequency once the rod is bent, its farthest bead more
+    than `turn_when` L from the axis, else 0 (the lab); 0 for
     a rod with intrinsic curvature, whose dynamics is not invariant under rotations about
     x, or for a rod whose reference frame does not turn with it (`LabFrame`)."""
     if turn_when is None or turning_frame_refusal(rod) is not None:
@@ -113,7 +116,10 @@ def frame_rate(rod: Rod, t: float, y: Float[Array, " state"], turn_when: float |
 
 @eqx.filter_jit
 def _radius_and_chi(rod, t, y):
-    return end_radius(rod, y), crankshaft_frequency(rod, t, y)
+    # The farthest bead, not the end: the hook of a rod overwhirled well above omega_c
+    # holds its end within 0.02 L of the axis while its middle is far from it.
+    r, _ = rod.unpack(y)
+    return jnp.max(jnp.hypot(r[:, 1], r[:, 2])), crankshaft_frequency(rod, t, y)
 
 
 _radius_and_chi_cached = disk_cached(
@@ -174,7 +180,7 @@ def follow(
     if int(saves_per_chunk) != saves_per_chunk or saves_per_chunk < 1:
         raise ValueError(f"saves_per_chunk must be an integer >= 1, got {saves_per_chunk!r}.")
     if turn_when is not None and not turn_when >= 0:
-        raise ValueError(f"turn_when must be >= 0 (R/L) or None, got {turn_when!r}.")
+        raise ValueError(f"turn_when must be >= 0 (r_max/L) or None, got {turn_when!r}.")
     y = jnp.asarray(y0, dtype=float)
     if y.shape != (rod.state_size,):
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y.shape}.")

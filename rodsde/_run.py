@@ -67,9 +67,9 @@ class RunConfig:
       `ChordKvaerno5`, and the implicit thermal scheme (with `jacobian_every` 1).
     - `seed`: random seed of the thermal noise.
     - `rtol`, `atol`: zero-temperature step tolerances.
-    - `turn_when`: at zero temperature, a chunk that starts with R/L above this is
-      solved in the frame turning at the rod's crankshaft frequency (see
-      `rodsde.follow`); `None` stays in the lab frame.
+    - `turn_when`: at zero temperature, a chunk that starts with a bead farther than
+      this times L from the axis is solved in the frame turning at the rod's crankshaft
+      frequency (see `rodsde.follow`); `None` stays in the lab frame.
     - `stop`: a `StopRule` to end the run early (straightened, folded, steady).
     """
 
@@ -111,7 +111,7 @@ class RunConfig:
             math.isfinite(self.turn_when) and self.turn_when >= 0
         ):
             raise ValueError(
-                f"turn_when must be finite and >= 0 (R/L) or None, got {self.turn_when!r}."
+                f"turn_when must be finite and >= 0 (r_max/L) or None, got {self.turn_when!r}."
             )
         if self.seed < 0 or int(self.seed) != self.seed:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}.")

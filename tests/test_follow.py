@@ -126,3 +126,21 @@ def test_sliding_base_is_recentred_and_returned_in_the_lab():
     whole = rs.solve_deterministic(rod, y0, jnp.linspace(0.0, 0.4, 5), rtol=1e-9, atol=1e-9)
     ends = np.stack([c.ys[-1] for c in chunks])
     np.testing.assert_allclose(ends, whole.ys[1:], atol=1e-6)
+
+
+def test_a_hook_with_its_end_near_the_axis_turns_with_the_rod():
+    # Well above omega_c the overwhirled hook holds its end within 0.02 L of the axis
+    # while its middle is far from it: the frame turns once any bead is bent away from
+    # the axis (here 0.3 L), not only the end (here 0.01 L); a straight rod stays in the
+    # lab.
+    rod = rs.Rod(n_bonds=8, bend_modulus=40.0, twist_modulus=80.0, drive=5.0)
+    phi = np.linspace(0.0, 1.9 * np.pi, rod.n_beads)
+    radius = 1.0 / (2 * np.sin(phi[1] / 2))  # unit bonds
+    r = np.stack([radius * np.sin(phi), radius * (1 - np.cos(phi)), 0.05 * np.sin(phi)], 1)
+    y = rod.pack(jnp.asarray(r), jnp.zeros(rod.n_bonds))
+    assert np.hypot(*r[-1, 1:]) / rod.n_bonds < 0.02 and np.hypot(*r[:, 1:].T).max() > 2.0
+    chi = float(rs.crankshaft_frequency(rod, 0.0, y))
+    assert np.isfinite(chi) and chi != 0.0
+    assert rs.frame_rate(rod, 0.0, y, 0.05) == pytest.approx(chi, rel=1e-12)
+    assert rs.frame_rate(rod, 0.0, rs.straight(rod), 0.05) == 0.0
+    assert rs.frame_rate(rod, 0.0, y, None) == 0.0
