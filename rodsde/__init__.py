@@ -150,6 +150,7 @@ from ._protocol import (
 )
 from ._protocol_growth import GrowthRun as GrowthRun
 from ._protocol_ramp import ThermalRamp as ThermalRamp
+from ._protocol_steady import AbstractCarriedProtocol as AbstractCarriedProtocol, Steady as Steady
 from ._provenance import provenance as provenance, save_json as save_json
 from ._ramp import (
     fold_unfold as fold_unfold,

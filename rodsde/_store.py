@@ -3,7 +3,7 @@
 Every output of the protocol is one array over the grid's dimensions (plus its own),
 chunked one point per chunk, so that writing a point touches only that point's chunk
 files. zarr writes each chunk file to a temporary name and renames it, and a point's
-`status` (0 pending, 1 done, 2 failed) is written after all its other values: a process
+`status` (0 pending, 1 done, 2 failed, 3 skipped) is written after all its other values: a process
 killed at any moment leaves each point either complete with `status` set, or with
 `status` 0, to be computed again. The store itself is made in a temporary directory and
 renamed into place, so a store either exists whole or not at all. Only one process (the
@@ -11,8 +11,11 @@ sweep's client) writes, and it holds the store's lock (`SweepStore.lock`) while 
 
 Beside the outputs each point has `error` (the message of a failed point), `provenance`
 (JSON: versions, git commit, date, host and worker that computed it), `wall_s` (its run
-time on the worker) and `compile_s` (the XLA compilation inside that time). The sweep's
-spec and its hash are global attributes; a store is only continued by the same spec.
+time on the worker) and `compile_s` (the XLA compilation inside that time); a
+`rodsde.Steady` sweep also keeps each point's `end_state` (the state vector the points
+carried on from it start from, NaN-padded to the longest) and `carries_on` (whether they
+run; a point whose start failed or left the branch is skipped). The sweep's spec and its hash
+are global attributes; a store is only continued by the same spec.
 """
 
 import contextlib
@@ -32,9 +35,10 @@ import zarr
 from ._provenance import provenance
 
 
-__all__ = ["SweepStore", "open_sweep", "PENDING", "DONE", "FAILED"]
+__all__ = ["SweepStore", "open_sweep", "PENDING", "DONE", "FAILED", "SKIPPED"]
 
-PENDING, DONE, FAILED = 0, 1, 2
+PENDING, DONE, FAILED, SKIPPED = 0, 1, 2, 3
+STATE_DIM = "coordinate"  # the dimension of a carried sweep's end states
 _TITLE = "Sweep of a rotating elastic filament (bead chain, rodsde)"
 _FILL = {"f8": np.nan, "i8": -1, "bool": False, "str": ""}
 _BOOKKEEPING = {
@@ -73,13 +77,24 @@ def template(spec) -> xr.Dataset:
         data[name] = xr.Variable(
             grid.dims, _array(grid.shape, dtype), {"units": units, "long_name": long_name}
         )
+    if spec.keeps_states:
+        data["end_state"] = xr.Variable(
+            grid.dims + (STATE_DIM,),
+            np.full(grid.shape + (spec.state_size,), np.nan),
+            {"units": "1", "long_name": "state at the end of the point (NaN-padded)"},
+        )
+        data["carries_on"] = xr.Variable(
+            grid.dims,
+            np.zeros(grid.shape, dtype=bool),
+            {"units": "1", "long_name": "whether the points carried on from this one run"},
+        )
     data["status"] = xr.Variable(
         grid.dims,
         np.zeros(grid.shape, dtype=np.int8),
         {
             "long_name": "state of the point's computation",
-            "flag_values": [PENDING, DONE, FAILED],
-            "flag_meanings": "pending done failed",
+            "flag_values": [PENDING, DONE, FAILED, SKIPPED],
+            "flag_meanings": "pending done failed skipped",
         },
     )
     coords = {
@@ -163,7 +178,8 @@ class SweepStore:
         return cls(path, spec)
 
     def status(self) -> np.ndarray:
-        """0 (pending), 1 (done) or 2 (failed) at every point, shape `grid.shape`."""
+        """0 (pending), 1 (done), 2 (failed) or 3 (skipped) at every point, shape
+        `grid.shape`."""
         return np.asarray(self._group["status"][...])
 
     def _array(self, name):
@@ -171,16 +187,37 @@ class SweepStore:
             self._arrays[name] = self._group[name]
         return self._arrays[name]
 
-    def write(self, index: tuple[int, ...], outputs: dict, meta: dict) -> None:
-        """Write a finished point: its `outputs`, then `meta` (`provenance`, `wall_s`,
-        `compile_s`), then its status, last."""
+    def write(
+        self,
+        index: tuple[int, ...],
+        outputs: dict,
+        meta: dict,
+        end_state: np.ndarray | None = None,
+        carries_on: bool = True,
+    ) -> None:
+        """Write a finished point: its `outputs` (and in a carried sweep its `end_state`
+        and `carries_on`), then `meta` (`provenance`, `wall_s`, `compile_s`), then its
+        status, last."""
         for name in self.spec.protocol.outputs():
             self._array(name)[index] = outputs[name]
+        if self.spec.keeps_states:
+            padded = np.full(self.spec.state_size, np.nan)
+            padded[: len(end_state)] = end_state
+            self._array("end_state")[index] = padded
+            self._array("carries_on")[index] = carries_on
         self._finish(index, DONE, "", meta)
 
-    def fail(self, index: tuple[int, ...], error: str, meta: dict) -> None:
-        """Record a failed point with its `error` message."""
-        self._finish(index, FAILED, error, meta)
+    def fail(self, index: tuple[int, ...], error: str, meta: dict, skipped: bool = False) -> None:
+        """Record a failed point with its `error` message (`skipped`: a point not run,
+        since the one it carries on from failed or left the branch)."""
+        self._finish(index, SKIPPED if skipped else FAILED, error, meta)
+
+    def end_state(self, index: tuple[int, ...], size: int) -> np.ndarray | None:
+        """The stored end state at `index` (its first `size` values), or `None` where the
+        points carried on from it are not to run."""
+        if not self._array("carries_on")[index]:
+            return None
+        return np.asarray(self._array("end_state")[index][:size])
 
     def _finish(self, index, status, error, meta):
         self._array("error")[index] = error
@@ -253,7 +290,7 @@ def _attributes(path: str) -> dict:
 def open_sweep(path: str | os.PathLike) -> xr.Dataset:
     """The sweep stored at `path` as one labelled `xarray.Dataset`, loaded into memory:
     dimensions the grid's axes (plus `point`, `frame`, `level` where the spec has them),
-    the outputs, `status` (0 pending, 1 done, 2 failed), `error`, `provenance`,
+    the outputs, `status` (0 pending, 1 done, 2 failed, 3 skipped), `error`, `provenance`,
     `wall_s`, `compile_s`; the spec is the attribute `sweep_spec` (JSON)."""
     path = os.fspath(path)
     if not os.path.exists(path):

@@ -16,6 +16,7 @@ store is refused.
 import contextlib
 import dataclasses
 import datetime
+import functools
 import hashlib
 import json
 import logging
@@ -33,16 +34,20 @@ import xarray as xr
 
 from ._compilation_cache import compilation_cache_dir, enable as enable_cache
 from ._grid import Grid
+from ._parameters import check
 from ._protocol import AbstractProtocol, Ladder, RunToStop, ThermalHold
 from ._protocol_growth import GrowthRun
 from ._protocol_ramp import ThermalRamp
+from ._protocol_steady import AbstractCarriedProtocol, Steady
 from ._provenance import provenance
-from ._store import DONE, FAILED, open_sweep, PENDING, SweepStore
+from ._store import DONE, FAILED, open_sweep, PENDING, SKIPPED, SweepStore
+from ._validate import is_number
 
 
 __all__ = ["SweepSpec", "load_spec", "run_sweep", "SweepProgress"]
 
-PROTOCOLS = {p.kind: p for p in (RunToStop, ThermalHold, Ladder, ThermalRamp, GrowthRun)}
+PROTOCOLS = {p.kind: p for p in (RunToStop, ThermalHold, Ladder, ThermalRamp, GrowthRun, Steady)}
+CARRY_PARAMETERS = ("omega_ratio", "external_force")
 
 
 def _floats(cls, fields: dict) -> dict:
@@ -62,12 +67,21 @@ def _floats(cls, fields: dict) -> dict:
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
     """A sweep: the `grid` of points (`rodsde.Grid`) and the `protocol` run at each
-    (`rodsde.RunToStop`, `rodsde.ThermalHold`, `rodsde.Ladder`, `rodsde.ThermalRamp` or
-    `rodsde.GrowthRun`).
+    (`rodsde.RunToStop`, `rodsde.ThermalHold`, `rodsde.Ladder`, `rodsde.ThermalRamp`,
+    `rodsde.GrowthRun` or `rodsde.Steady`).
 
     - `name`: a label, kept in the store.
     - `batch`: at most this many points of equal shape go to a worker together, as one
       vmapped ensemble (thermal holds and ramps only; 1 sends points one by one).
+    - `carry`: a continuation (`rodsde.Steady` only), parameter (`omega_ratio`,
+      `external_force`, varied by the grid) -> root value, in order. Each point then
+      starts from the end state of its parent, not from its own shape: the point that
+      differs from the root in the last-named parameter where it differs at all, and
+      there has the next value toward the root's (a value of the other sign than a
+      non-zero root's continues from its mirror value, e.g. the motor reversed). Only
+      the roots (the root values, with any values of the other parameters) start from
+      their shapes. A point runs once its parent has; the points of different branches
+      run side by side (`parents`).
 
     Every point is checked against the protocol here, before anything runs. `hash`
     identifies the spec: a store made by another spec is refused.
@@ -77,6 +91,7 @@ class SweepSpec:
     protocol: AbstractProtocol
     name: str = "sweep"
     batch: int = 1
+    carry: dict[str, float] | None = None
 
     def __post_init__(self):
         if not isinstance(self.protocol, AbstractProtocol):
@@ -100,10 +115,110 @@ class SweepSpec:
             if point not in seen:
                 seen.add(point)
                 self.protocol.check_point(point)
+        if self.carry is not None:
+            self._check_carry(varied)
+            self.parents  # every point has one, or is a root
+
+    def _check_carry(self, varied):
+        if not isinstance(self.carry, dict) or not self.carry:
+            raise ValueError(
+                f"carry must be a table of parameter = root value, got {self.carry!r}."
+            )
+        if not isinstance(self.protocol, AbstractCarriedProtocol):
+            raise ValueError(
+                f"carry needs the steady protocol (a point starts from another's end state); "
+                f"the {self.protocol.kind} protocol starts every point from its own shape."
+            )
+        if self.batch != 1:
+            raise ValueError(f"carry runs points one at a time; batch must be 1, got {self.batch}.")
+        carry = {}
+        for name, root in self.carry.items():
+            if name not in CARRY_PARAMETERS:
+                raise ValueError(
+                    f"carry: {name!r} cannot be carried; one of {', '.join(CARRY_PARAMETERS)}."
+                )
+            if name not in varied:
+                raise ValueError(f"carry: {name} must be a grid axis or a column of points.")
+            root = check(name, float(root) if is_number(root) else root)
+            values = self.grid.axes.get(name, self.grid.points.get(name))
+            if root not in values:
+                raise ValueError(f"carry: the root {name} = {root!r} is not among {list(values)}.")
+            carry[name] = root
+        object.__setattr__(self, "carry", carry)
+
+    @property
+    def keeps_states(self) -> bool:
+        """Whether the store keeps each point's end state (a `rodsde.Steady` sweep, so
+        that another sweep can start from them, and a carried one its children)."""
+        return isinstance(self.protocol, AbstractCarriedProtocol)
+
+    @functools.cached_property
+    def parents(self) -> dict[tuple, tuple | None]:
+        """With `carry`: each point's index -> the index of the point it starts from
+        (`None` for a root); refuses a grid where a point has none."""
+        if self.carry is None:
+            return {i: None for i in self.grid.indices()}
+        names = list(self.carry)
+        by_labels, fibres = {}, {}
+        for i in self.grid.indices():
+            labels = self.grid.labels(i)
+            key = tuple(labels[n] for n in names)
+            fibre = tuple(sorted((k, v) for k, v in labels.items() if k not in self.carry))
+            if (fibre, key) in by_labels:
+                raise ValueError(f"carry: the point {labels} appears twice.")
+            by_labels[fibre, key] = i
+            fibres.setdefault(fibre, []).append(key)
+        parents = {}
+        for (fibre, key), i in by_labels.items():
+            differs = [k for k, n in enumerate(names) if key[k] != self.carry[n]]
+            if not differs:
+                parents[i] = None
+                continue
+            k, root = differs[-1], self.carry[names[differs[-1]]]
+            value, others = key[k], key[:k] + key[k + 1 :]
+            mirror = root != 0 and value * root < 0
+            candidates = [
+                c[k]
+                for c in fibres[fibre]
+                if c[:k] + c[k + 1 :] == others
+                and (c[k] == -value if mirror else min(value, root) <= c[k] <= max(value, root))
+                and c[k] != value
+            ]
+            if not candidates:
+                where = f"at {names[k]} = {-value!r}" if mirror else f"toward {names[k]} = {root!r}"
+                raise ValueError(
+                    f"carry: the point {self.grid.labels(i)} has no point to continue from "
+                    f"({where}); add one."
+                )
+            parent = min(candidates, key=lambda v: abs(v - value))
+            parents[i] = by_labels[fibre, key[:k] + (parent,) + key[k + 1 :]]
+        return parents
+
+    @functools.cached_property
+    def _state_sizes(self) -> dict:
+        sizes = {}
+        for i in self.grid.indices():
+            p = self.grid.point(i)
+            if (p.bonds, p.base) not in sizes:
+                sizes[p.bonds, p.base] = p.rod().state_size
+        return sizes
+
+    @property
+    def state_size(self) -> int:
+        """The longest state vector of the grid's points (the store's `end_state`)."""
+        return max(self._state_sizes.values())
+
+    def state_size_at(self, index: tuple[int, ...]) -> int:
+        """The length of the state vector at the point `index`."""
+        p = self.grid.point(index)
+        return self._state_sizes[p.bonds, p.base]
 
     def to_dict(self) -> dict:
         protocol = dict(kind=self.protocol.kind, **dataclasses.asdict(self.protocol))
-        return dict(name=self.name, batch=self.batch, grid=self.grid.as_dict(), protocol=protocol)
+        out = dict(name=self.name, batch=self.batch, grid=self.grid.as_dict(), protocol=protocol)
+        if self.carry is not None:  # absent otherwise: the hashes of earlier stores hold
+            out["carry"] = [[k, v] for k, v in self.carry.items()]  # in order
+        return out
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -116,11 +231,11 @@ class SweepSpec:
     def from_dict(cls, data: dict) -> "SweepSpec":
         """A spec from the contents of a spec file (see `load_spec`)."""
         data = dict(data)
-        known = ("name", "batch", "parameters", "axes", "points", "protocol")
+        known = ("name", "batch", "parameters", "axes", "points", "protocol", "carry")
         for key in data:
             if key not in known:
                 raise ValueError(f"unknown entry {key!r} in the spec; known: {', '.join(known)}.")
-        for key in ("parameters", "axes", "points", "protocol"):
+        for key in ("parameters", "axes", "points", "protocol", "carry"):
             if not isinstance(data.get(key, {}), dict):
                 kind = type(data[key]).__name__
                 raise ValueError(f"[{key}] must be a table of name = value entries, got a {kind}.")
@@ -149,6 +264,7 @@ class SweepSpec:
             protocol=cls_(**_floats(cls_, protocol)),
             name=data.get("name", "sweep"),
             batch=data.get("batch", 1),
+            carry=data.get("carry"),
         )
 
 
@@ -324,6 +440,47 @@ def compute(
     return [(index, out, None, meta) for (index, _), out in zip(points, outputs)]
 
 
+def compute_carried(
+    protocol: AbstractCarriedProtocol,
+    item: tuple,
+    parent: list | np.ndarray | None,
+    cache: str | bool | None = None,
+) -> list[tuple]:
+    """Run one point `item` (index, `RunParameters`) of a carried sweep from `parent`:
+    `None` (a root: from its own shape), a stored end state, or the parent's result
+    (this function's return value, which Dask passes in once the parent has run). Returns
+    [(index, outputs or None, error or None, meta, carried)], `carried` a dict of
+    `end_state` and `carries_on`, or of `skipped` (not run: its parent failed or left
+    the branch)."""
+    index, point = item
+    state = parent
+    if isinstance(parent, list):
+        _, _, error, _, carried = parent[0]
+        if error is not None or not carried.get("carries_on", False):
+            why = (
+                "was skipped"
+                if carried.get("skipped")
+                else ("failed" if error is not None else "ended off the branch")
+            )
+            reason = f"skipped: the point it carries on from {why}"
+            return [(index, None, reason, {}, dict(skipped=True))]
+        state = carried["end_state"]
+    record = _record(cache)
+    start, compiled = time.perf_counter(), _WORKER["compile_s"]
+    carried, outputs, error = {}, None, None
+    try:
+        outputs, end_state, carries_on = protocol.run_from(point, state)
+        carried = dict(end_state=end_state, carries_on=bool(carries_on))
+    except Exception as err:
+        error = _error(err)
+    meta = dict(
+        provenance=record,
+        wall_s=time.perf_counter() - start,
+        compile_s=_WORKER["compile_s"] - compiled,
+    )
+    return [(index, outputs, error, meta, carried)]
+
+
 # ---- on the client --------------------------------------------------------------------
 
 
@@ -355,6 +512,33 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         Client(cluster) as client,
     ):
         yield client
+
+
+def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list, todo) -> list:
+    """Order the `pending` points of a carried sweep parents first, record as skipped
+    those whose parent is stored failed, skipped or off the branch (and not to be run
+    again), and return the rest."""
+
+    def depth(i):
+        d = 0
+        while (i := spec.parents[i]) is not None:
+            d += 1
+        return d
+
+    runs, out = set(pending), []
+    for i in sorted(pending, key=depth):
+        parent = spec.parents[i]
+        if parent is None or parent in runs:
+            out.append(i)
+            continue
+        if status[parent] == DONE and st.end_state(parent, 0) is not None:
+            out.append(i)
+            continue
+        why = {DONE: "ended off the branch", FAILED: "failed"}.get(status[parent], "was skipped")
+        st.fail(i, f"skipped: the point it carries on from {why}", {}, skipped=True)
+        runs.discard(i)
+        status[i] = SKIPPED
+    return out
 
 
 def _batches(spec: SweepSpec, indices: list[tuple]) -> list[list[tuple]]:
@@ -408,7 +592,7 @@ def run_sweep(
     ):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}.")
     with SweepStore.lock(store):
-        todo = (PENDING, FAILED) if retry_failed else (PENDING,)
+        todo = (PENDING, FAILED, SKIPPED) if retry_failed else (PENDING,)
         if SweepStore.check(store, spec):
             status = SweepStore(store, spec).status()
             if not np.isin(status, todo).any():
@@ -430,29 +614,57 @@ def run_sweep(
             st = SweepStore.open_or_create(store, spec)
             status = st.status()
             pending = [i for i in spec.grid.indices() if status[i] in todo]
-            done, failed = int((status == DONE).sum()), int((status == FAILED).sum())
-            if retry_failed:
-                failed = 0
+            if spec.keeps_states:
+                pending = _skip_carried(spec, st, status, pending, todo)
+                status = st.status()
+            done, again = int((status == DONE).sum()), set(pending)
+            failed = sum(
+                1 for i in spec.grid.indices() if status[i] in (FAILED, SKIPPED) and i not in again
+            )
             total, computed, start = spec.grid.size, 0, time.perf_counter()
             futures = {}
-            for batch in _batches(spec, pending):
-                points = [(i, spec.grid.point(i)) for i in batch]
-                futures[
-                    client.submit(compute, spec.protocol, points, compilation_cache, pure=False)
-                ] = batch
+            if not spec.keeps_states:
+                for batch in _batches(spec, pending):
+                    points = [(i, spec.grid.point(i)) for i in batch]
+                    futures[
+                        client.submit(compute, spec.protocol, points, compilation_cache, pure=False)
+                    ] = batch
+            else:
+                submitted = {}
+                for i in pending:  # parents before children
+                    parent = spec.parents[i]
+                    if parent is None:
+                        start_from = None
+                    elif parent in submitted:
+                        start_from = submitted[parent]
+                    else:
+                        start_from = st.end_state(parent, spec.state_size_at(parent))
+                    item = (i, spec.grid.point(i))
+                    submitted[i] = client.submit(
+                        compute_carried,
+                        spec.protocol,
+                        item,
+                        start_from,
+                        compilation_cache,
+                        pure=False,
+                    )
+                    futures[submitted[i]] = i
             for future in as_completed(futures):
                 try:
                     results = future.result()
-                except Exception as err:  # the task itself could not run (e.g. killed workers)
-                    results = [(i, None, _error(err), {}) for i in futures[future]]
-                future.release()
-                for index, outputs, error, meta in results:
+                except Exception as err:  # the task could not run (e.g. killed workers)
+                    batch = [futures[future]] if spec.keeps_states else futures[future]
+                    results = [(i, None, _error(err), {}, {}) for i in batch]
+                if not spec.keeps_states:  # a carried point's children may still need it
+                    future.release()
+                for index, outputs, error, meta, *carried in results:
+                    carried = carried[0] if carried else {}
                     tick = time.perf_counter()
                     if error is None:
-                        st.write(index, outputs, meta)
+                        st.write(index, outputs, meta, **carried)
                         done += 1
                     else:
-                        st.fail(index, error, meta)
+                        st.fail(index, error, meta, skipped=carried.get("skipped", False))
                         failed += 1
                     write = time.perf_counter() - tick
                     computed += 1

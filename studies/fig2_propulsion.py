@@ -9,16 +9,22 @@ deterministic.
   small initial arc; the base position x_1(t) stays put until the rod folds, then moves at a
   constant V_par. The full run repeats it from the mirror image at -omega.
 - (b): V_par on the overwhirling branch against omega/omega_c, by continuation from
-  eps = 0.1 up in omega, and down through the metastable part below omega_c until the
-  rod unfolds back to twirling (then refined in smaller steps).
+  eps = 0.1 up in omega, and down through the metastable part below omega_c (in steps
+  of 0.01 near its end) until the rod unfolds back to twirling.
 - (c), (d): V_par and the efficiency eta = F_ext V_par / (M omega) against F_ext at
   eps = 0.1, with a linear and a parabolic fit.
 - Rotation sense: the motor is reversed on branch states, omega -> -omega.
 
 Every steady value is the mean over the run at that point after its transient, with a
-blocking standard error (`rodsde.steady_point`); the continuations are `rodsde.sweep`.
+blocking standard error (`rodsde.Steady`). The study is two sweeps (`rodsde.run_sweep`,
+stored in `<out>/fig2_onset.zarr` and `<out>/fig2_branch.zarr`): the onsets at +omega
+and -omega side by side, then one continuation from the folded rod (`carry`): each
+point starts from the end state of its neighbour toward eps = 0.1, F_ext = 0, so the
+branch up, the branch down, the reversals and the force ladder run side by side, and the
+points below the one where the branch unfolds are skipped.
 
     python studies/fig2_propulsion.py            # N = 30, L_p/L = 1e3
+    python studies/fig2_propulsion.py --workers 1 --store /tmp/fig2
     python studies/fig2_propulsion.py --quick    # N = 15, coarse grids (tests)
 
 Writes fig2_propulsion.json and fig2_propulsion.png to --out.
@@ -50,7 +56,6 @@ class Plan:
     point_chunks: int  # chunks per steady-state point
     up: tuple[float, ...]  # branch above 1 + EPS, increasing
     down: tuple[float, ...]  # branch below 1 + EPS, decreasing, until it unfolds
-    refine_step: float  # then from the last folded state in these steps
     forces_up: tuple[float, ...]  # F_ext / (estimated stall force), from 0 up
     forces_down: tuple[float, ...]  # and from 0 down
     reversals: tuple[float, ...]  # branch points where the motor is reversed
@@ -61,106 +66,154 @@ class Plan:
 def make_plan(quick: bool) -> Plan:
     """The full study (N = 30) or the quick test version (N = 15, coarse grids)."""
     if quick:
-        down, up, point, refine, mirror = (0.85, 0.6), (), 4, 0.0, False
+        down, up, point, mirror = (0.85, 0.6), (), 4, False
         forces, reversals = ((0.4, 0.8), (-0.4,)), (1 + EPS,)
     else:
-        down = tuple(float(r) for r in np.round(np.arange(1.05, 0.39, -0.05), 2))
-        up, point, refine, mirror = (1.15, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0), 6, 0.01, True
+        # steps of 0.05, then of 0.01 where the branch ends (the points after the one
+        # that unfolds are skipped)
+        coarse, fine = np.arange(1.05, 0.749, -0.05), np.arange(0.74, 0.395, -0.01)
+        down = tuple(float(r) for r in np.round(np.concatenate([coarse, fine]), 2))
+        up, point, mirror = (1.15, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0), 6, True
         forces, reversals = ((0.2, 0.4, 0.6, 0.8, 1.0), (-0.2, -0.4)), (0.8, 1 + EPS, 1.5)
     n, ratio = (15 if quick else 30), 1e3
     # N^4 / A (tau0): the bending relaxation time of the rod with bead drag; the whirl
     # and fold time scales are fixed fractions of it at a given omega/omega_c.
     t_rod = n**3 / ratio
     return Plan(
-        n, ratio, t_rod / 54, 0.05, 80, 4, point, up, down, refine, *forces, reversals, mirror,
+        n, ratio, t_rod / 54, 0.05, 80, 4, point, up, down, *forces, reversals, mirror,
         max_chunks=(2 if quick else 4) * point,
     )  # fmt: skip
 
 
-def onset_run(rod, omega, plan: Plan) -> tuple[rs.SteadyRun, dict]:
-    """The inset: twirling at `omega` on an arc of `plan.alpha` rad in the x-y plane
-    (a mirror plane of the initial shape), through the fold and `plan.settle_chunks`
-    more chunks (`rodsde.onset_summary`)."""
-    y0 = rs.twirling_state(rod, rs.arc(rod, plan.alpha), omega=omega)
-    run = rs.SteadyRun(*rs.change_drive(rod, y0, 0.0, omega), plan.chunk)
-    s = rs.run_until_folded(run, plan.fold_chunks, plan.settle_chunks)
-    return run, dict(omega=omega, **rs.onset_summary(s, rod.n_bonds), steps=run.steps)
+def onset_spec(plan: Plan) -> rs.SweepSpec:
+    """The inset: twirling at (1 + EPS) omega_c on an arc of `plan.alpha` rad in the x-y
+    plane (a mirror plane of the initial shape), through the fold and
+    `plan.settle_chunks` more chunks, then a steady point; with `plan.mirror` also at
+    -(1 + EPS) omega_c, its mirror image."""
+    ratios = [1 + EPS, -(1 + EPS)] if plan.mirror else [1 + EPS]
+    grid = rs.Grid(
+        axes=dict(omega_ratio=ratios),
+        fixed=dict(bonds=plan.n_bonds, persistence=plan.persistence_ratio, base="axial",
+                   shape="twirling_arc", alpha=plan.alpha),
+    )  # fmt: skip
+    protocol = rs.Steady(
+        plan.chunk, plan.point_chunks, max_chunks=plan.max_chunks,
+        onset_chunks=plan.fold_chunks, settle_chunks=plan.settle_chunks,
+    )  # fmt: skip
+    return rs.SweepSpec(grid, protocol, name="fig2_onset")
 
 
-def run(quick: bool, out: str) -> dict:
+def branch_spec(plan: Plan, folded: np.ndarray, stall_guess: float) -> rs.SweepSpec:
+    """From the `folded` state at (1 + EPS) omega_c: the branch up and down in omega (down
+    until it unfolds), the motor reversed at `plan.reversals`, and F_ext from 0 in
+    fractions of `stall_guess` (k_BT/a), as one carried sweep (`rodsde.Steady`)."""
+    start = 1 + EPS
+    ratios = [start, *plan.up, *plan.down, *(-r for r in plan.reversals)]
+    forces = [fr * stall_guess for fr in (*plan.forces_up, *plan.forces_down)]
+    grid = rs.Grid(
+        points=dict(
+            omega_ratio=ratios + [start] * len(forces),
+            external_force=[0.0] * len(ratios) + [-f for f in forces],  # F_ext along -x
+        ),
+        fixed=dict(bonds=plan.n_bonds, persistence=plan.persistence_ratio, base="axial"),
+    )
+    protocol = rs.Steady(
+        plan.chunk, plan.point_chunks, max_chunks=plan.max_chunks, stop_unfolded=True,
+        initial=tuple(folded),
+    )  # fmt: skip
+    carry = {"omega_ratio": start, "external_force": 0.0}
+    return rs.SweepSpec(grid, protocol, name="fig2_branch", carry=carry)
+
+
+def _points(ds, omega_c: float) -> list[dict]:
+    """The finished points of a `rodsde.Steady` sweep as `rodsde.steady_point` dicts, with
+    `omega_ratio` (and `omega`, `force` = F_ext along -x)."""
+    dim = ds.status.dims[0]
+    out = []
+    for k in range(ds.sizes[dim]):
+        p = ds.isel({dim: k})
+        if int(p.status) != 1:
+            continue
+        point = {
+            name: p[name].item()
+            for name, v in p.data_vars.items()
+            if v.ndim == 0 and name not in ("provenance", "error", "end_state")
+        }
+        ratio = float(p.omega_ratio)
+        force = -float(p.external_force) if "external_force" in p.coords else 0.0
+        out.append(dict(point, omega_ratio=ratio, omega=ratio * omega_c, force=force))
+    return out
+
+
+def _inset(p: dict, ds_point) -> dict:
+    keep = np.isfinite(ds_point.onset_t.values)
+    series = {k: ds_point[f"onset_{k}"].values[keep].tolist() for k in
+              ("t", "x1", "extension", "end_radius_over_length", "velocity")}  # fmt: skip
+    fold = ("fold_time", "twirling_velocity", "twirling_velocity_stderr")
+    return dict(omega=p["omega"], **series, **{k: p[k] for k in fold}, steps=p["steps"])
+
+
+def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
     """Run the study (`quick`: the test version), write fig2_propulsion.json and .png to
     `out`, and return the results written to the JSON file."""
     plan = make_plan(quick)
-    wall, cpu, timings = time.perf_counter(), time.process_time(), {}
-
-    def log(msg, p=None):
-        clock = f"{time.perf_counter() - wall:7.1f} s, cpu {time.process_time() - cpu:6.1f} s"
-        if p is not None:
-            msg += f": V = {p['velocity']:.5g}, folded = {p['folded']}, {p['wall_s']:.1f} s"
-        print(f"[{clock}] {msg}", flush=True)
-
-    def point(p):
-        log(f"omega/omega_c = {p['omega'] / omega_c:.3f}, F_ext = {p['force']:.4g}", p)
-
+    wall, timings = time.perf_counter(), {}
     params = rs.ReducedParameters.from_omega_ratio(plan.n_bonds, plan.persistence_ratio, 1.0)
     omega_c = params.omega_c_theory
     rod = rs.Rod.from_reduced(params, base="axial")
     omega = (1 + EPS) * omega_c
-    pc, mc = plan.point_chunks, plan.max_chunks
-    each = dict(chunks=pc, max_chunks=mc, progress=point)  # per steady point
 
     # (b) inset and the mirror check: the twirling state on an arc at +omega and -omega.
     with _common.timer(timings, "inset"):
-        folded, inset = onset_run(rod, omega, plan)
-        log(f"inset: fold at t = {inset['fold_time']:.3g}, V = {inset['twirling_velocity']:.3g}")
+        spec = onset_spec(plan)
+        ds = _common.sweep(spec, out, spec.name, quick, how)
+        plus, *minus = _points(ds, omega_c)
+        inset = _inset(plus, ds.sel(omega_ratio=1 + EPS))
         mirror = None
         if plan.mirror:
-            mirror_run, mirror_inset = onset_run(rod, -omega, plan)
-            m = rs.steady_point(mirror_run, pc, mc)
+            mirror_inset = _inset(minus[0], ds.sel(omega_ratio=-(1 + EPS)))
             x_plus, x_minus = np.asarray(inset["x1"]), np.asarray(mirror_inset["x1"])
             same = len(x_plus) == len(x_minus)
             mirror = dict(
                 inset=mirror_inset,
                 max_x1_difference=float(np.max(np.abs(x_plus - x_minus))) if same else None,
-                **{k: m[k] for k in KEYS},
+                **{k: minus[0][k] for k in KEYS},
             )
+        folded = ds.end_state.sel(omega_ratio=1 + EPS).values
+    mu_straight = rs.axial_mobility(rod)
+    stall_guess = plus["velocity"] / mu_straight
 
-    # (b): the branch.
+    # (b), the reversals, (c), (d): one continuation from the folded rod.
     with _common.timer(timings, "branch"):
-        points, branch_runs = rs.continue_branch(
-            folded, omega_c, 1 + EPS, plan.up, plan.down, refine_step=plan.refine_step, **each
-        )
-    at_eps = next(p for p in points if p["omega_ratio"] == 1 + EPS)
-
-    # Rotation sense: reverse the motor on branch states.
-    with _common.timer(timings, "reversals"):
-        reversals = []
-        for ratio in plan.reversals:
-            plus = next(p for p in points if p["omega_ratio"] == ratio)
-            minus = rs.steady_point(
-                branch_runs[ratio].copy().set(omega=-ratio * omega_c), 2 * pc, 2 * mc
-            )
-            reversal = dict(omega_ratio=ratio)
-            for key in KEYS:  # velocity_plus, velocity_plus_stderr, ...
-                name = key.removesuffix("_stderr")
-                for sign, p in (("plus", plus), ("minus", minus)):
-                    reversal[key.replace(name, f"{name}_{sign}")] = p[key]
-            reversal.update(folded_minus=minus["folded"], transient_minus=minus["transient"])
-            reversals.append(reversal)
-            log(f"reversal at {ratio}: V(+) = {plus['velocity']:.6g}", minus)
-
-    # (c), (d): the force sweep at eps = 0.1.
-    with _common.timer(timings, "forces"):
-        mu_straight = rs.axial_mobility(rod)
-        stall_guess = at_eps["velocity"] / mu_straight
-        sweep = [dict(at_eps, fraction=0.0)]
-        for fractions in (plan.forces_up, plan.forces_down):
-            forces = [fr * stall_guess for fr in fractions]
-            pts, _ = rs.sweep(branch_runs[1 + EPS], forces, param="force", **each)
-            sweep += [dict(p, fraction=fr) for p, fr in zip(pts, fractions)]
-        sweep.sort(key=lambda p: p["force"])
-        for p in sweep:
-            p["efficiency"], p["efficiency_stderr"] = rs.efficiency(p)
+        spec = branch_spec(plan, folded, stall_guess)
+        ds = _common.sweep(spec, out, spec.name, quick, how)
+        done = _points(ds, omega_c)
+    at_eps = next(p for p in done if p["omega_ratio"] == 1 + EPS and p["force"] == 0)
+    points = sorted(
+        (p for p in done if p["force"] == 0 and p["omega_ratio"] > 0),
+        key=lambda p: p["omega_ratio"],
+    )
+    reversals = []
+    for ratio in plan.reversals:
+        on = [p for p in done if p["force"] == 0 and p["omega_ratio"] in (ratio, -ratio)]
+        if len(on) < 2:  # the branch had unfolded there: the reversal was skipped
+            continue
+        pos, neg = sorted(on, key=lambda p: -p["omega_ratio"])
+        reversal = dict(omega_ratio=ratio)
+        for key in KEYS:  # velocity_plus, velocity_plus_stderr, ...
+            name = key.removesuffix("_stderr")
+            for sign, p in (("plus", pos), ("minus", neg)):
+                reversal[key.replace(name, f"{name}_{sign}")] = p[key]
+        reversal.update(folded_minus=neg["folded"], transient_minus=neg["transient"])
+        reversals.append(reversal)
+    fractions = {round(-fr * stall_guess, 12): fr for fr in (*plan.forces_up, *plan.forces_down)}
+    sweep = [dict(at_eps, fraction=0.0)]
+    for p in done:
+        if p["omega_ratio"] == 1 + EPS and p["force"] != 0:
+            sweep.append(dict(p, fraction=fractions[round(-p["force"], 12)]))
+    sweep.sort(key=lambda p: p["force"])
+    for p in sweep:
+        p["efficiency"], p["efficiency_stderr"] = rs.efficiency(p)
     used = [p for p in sweep if p["folded"]]
     response = rs.force_response(used, omega)
     vfit = dict(dataclasses.asdict(response.velocity), stall_force=response.stall_force)
@@ -260,7 +313,7 @@ def plot(result: dict, path: str):
 
 
 def main(argv=None):
-    run(**vars(_common.parser(__doc__).parse_args(argv)))
+    return _common.main(__doc__, run, argv, sweep=True)
 
 
 if __name__ == "__main__":

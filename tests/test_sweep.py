@@ -322,7 +322,10 @@ def test_a_spec_is_toml_or_yaml(tmp_path):
 @pytest.mark.parametrize(
     "protocol, message",
     [
-        ("kind = 'walk'", "kind must be one of run, hold, ladder, ramp, growth, got 'walk'"),
+        (
+            "kind = 'walk'",
+            "kind must be one of run, hold, ladder, ramp, growth, steady, got 'walk'",
+        ),
         ("kind = 'run'\nt_max = 10.0\nchunk_time = 5.0\nspeed = 2", "unknown field 'speed'"),
         ("kind = 'run'\nt_max = 0.0\nchunk_time = 5.0", "t_max must be finite and > 0"),
         ("kind = 'hold'\nt_end = 1.0", "the hold protocol is thermal: temperature must be > 0"),
@@ -359,3 +362,97 @@ def test_the_command_prints_one_line_for_bad_input(spec_path, tmp_path):
         "rodsde sweep: error: axis alpha is empty; give it at least one value."
     )
     assert not (tmp_path / "bad.zarr").exists()
+
+
+def _carried(axes=None, points=None, carry=None, protocol=None, **spec):
+    grid = rs.Grid(axes=axes or {}, points=points or {}, fixed=dict(bonds=4, base="axial"))
+    protocol = protocol or rs.Steady(1.0, 2)
+    return rs.SweepSpec(grid, protocol, carry=carry, **spec)
+
+
+def test_carried_points_start_from_their_neighbour_toward_the_root():
+    # the last-named parameter is walked back first, then the one before; a value of the
+    # other sign continues from its mirror; other axes are independent continuations
+    spec = _carried(
+        axes=dict(omega_ratio=[-0.8, 0.8, 1.1, 1.5], external_force=[-2.0, 0.0, 1.0, 3.0],
+                  persistence=[100.0, 1000.0]),
+        carry={"omega_ratio": 1.1, "external_force": 0.0},
+    )  # fmt: skip
+    labels = spec.grid.labels
+
+    def parent(omega, force, persistence=100.0):
+        index = next(i for i in spec.grid.indices() if labels(i) == dict(
+            omega_ratio=omega, external_force=force, persistence=persistence))  # fmt: skip
+        p = spec.parents[index]
+        return None if p is None else tuple(labels(p).values())
+
+    assert parent(1.1, 0.0) is None and parent(1.1, 0.0, 1000.0) is None
+    assert parent(1.5, 0.0) == (1.1, 0.0, 100.0)
+    assert parent(0.8, 3.0) == (0.8, 1.0, 100.0)
+    assert parent(0.8, -2.0) == (0.8, 0.0, 100.0)
+    assert parent(-0.8, 0.0) == (0.8, 0.0, 100.0)  # the motor reversed
+    assert parent(1.5, 1.0, 1000.0) == (1.5, 0.0, 1000.0)
+    # a table of points: the same rule among the rows
+    table = _carried(
+        points=dict(omega_ratio=[1.1, 1.3, 0.9, -1.3, 1.1], external_force=[0, 0, 0, 0, 2.0]),
+        carry={"omega_ratio": 1.1, "external_force": 0.0},
+    )
+    assert [table.parents[(k,)] for k in range(5)] == [None, (0,), (0,), (1,), (0,)]
+
+
+@pytest.mark.parametrize(
+    "build, message",
+    [
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, 1.2]), carry={"omega_ratio": 1.1}),
+         r"carry: the root omega_ratio = 1.1 is not among \[1.0, 1.2\]"),
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, 1.2]), carry={"alpha": 0.1}),
+         "carry: 'alpha' cannot be carried; one of omega_ratio, external_force"),
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, 1.2]), carry={"external_force": 0.0}),
+         "carry: external_force must be a grid axis or a column of points"),
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, 1.2]), carry={}),
+         "carry must be a table of parameter = root value"),
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, -1.2]), carry={"omega_ratio": 1.0}),
+         r"the point \{'omega_ratio': -1.2\} has no point to continue from \(at omega_ratio"),
+        (lambda: _carried(points=dict(omega_ratio=[1.0, 1.0]), carry={"omega_ratio": 1.0}),
+         "carry: the point .* appears twice"),
+        (lambda: _carried(axes=dict(omega_ratio=[1.0, 1.2]), carry={"omega_ratio": 1.0},
+                          protocol=rs.RunToStop(10.0, 5.0)),
+         "carry needs the steady protocol"),
+    ],
+)  # fmt: skip
+def test_bad_carries_are_refused_with_one_line(build, message):
+    with pytest.raises(ValueError, match=message) as err:
+        build()
+    assert "\n" not in str(err.value)
+
+
+def test_a_carried_spec_file_is_the_api_spec(tmp_path):
+    text = """
+name = "branch"
+[parameters]
+bonds = 4
+base = "axial"
+[points]
+omega_ratio = [1.1, 1.3, 0.9]
+[protocol]
+kind = "steady"
+chunk_time = 1
+chunks = 2
+stop_unfolded = true
+[carry]
+omega_ratio = 1.1
+"""
+    (tmp_path / "s.toml").write_text(text)
+    spec = rs.load_spec(tmp_path / "s.toml")
+    api = _carried(
+        points=dict(omega_ratio=[1.1, 1.3, 0.9]), carry={"omega_ratio": 1.1},
+        protocol=rs.Steady(1.0, 2, stop_unfolded=True), name="branch",
+    )  # fmt: skip
+    assert spec.hash == api.hash and spec.parents == api.parents
+    # the order of the carried parameters is part of the spec; a spec without carry
+    # hashes as before there was one
+    both = dict(omega_ratio=[1.1, 1.3], external_force=[0.0, 1.0])
+    one = _carried(axes=both, carry={"omega_ratio": 1.1, "external_force": 0.0})
+    other = _carried(axes=both, carry={"external_force": 0.0, "omega_ratio": 1.1})
+    assert one.hash != other.hash
+    assert "carry" not in _carried(axes=both).to_dict()
