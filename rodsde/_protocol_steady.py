@@ -90,7 +90,8 @@ class Steady(AbstractCarriedProtocol):
     Outputs: `state` (`rodsde.classify` of the mean extension and R/L), the means with
     their blocking standard errors `chi`, `torque`, `velocity` (and
     `velocity_from_displacement`), `end_radius_over_length`, `extension`, `helicity`,
-    `transient`, `duration`, `folded`, `settled`, `samples`, `steps`; with
+    `transient`, `duration`, `folded`, `settled`, `velocity_blocks_converged`,
+    `samples`, `steps`; with
     `onset_chunks`, the onset's `fold_time`, `twirling_velocity` (and its stderr) and
     its saved frames along `onset_frame` (`onset_t`, `onset_x1`, `onset_extension`,
     `onset_end_radius_over_length`, `onset_velocity`; NaN after it ended, and at points
@@ -138,6 +139,9 @@ class Steady(AbstractCarriedProtocol):
         out.update(
             folded=Output((), "bool", "1", "the free end behind the base over the last chunk"),
             settled=Output((), "bool", "1", "the mean velocity settled within tolerance"),
+            velocity_blocks_converged=Output(
+                (), "bool", "1", "the blocking standard error of V_par reached its plateau"
+            ),
             samples=Output((), "i8", "1", "frames averaged"),
             steps=Output((), "i8", "1", "solver steps, onset included"),
         )
@@ -189,6 +193,7 @@ class Steady(AbstractCarriedProtocol):
         out["state"] = classify(p["extension"], p["end_radius_over_length"])
         out.update({k: p[k] for k in _STEADY})
         out.update(folded=p["folded"], settled=p["settled"], samples=p["samples"])
+        out["velocity_blocks_converged"] = p["velocity_blocks_converged"]
         out["steps"] = p["steps"] + onset_steps
         # The co-rotating angles are relative to the drive's phase: a point carried on from
         # this one starts at t = 0 from them, all material frames turned about their

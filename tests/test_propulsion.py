@@ -6,7 +6,8 @@ import pytest
 from .helpers import load_study
 
 
-# The quick study takes about three minutes on two cores.
+# The quick study takes about 35 s here; the carried sweep it runs is tested by default
+# in test_protocol_steady.py.
 pytestmark = pytest.mark.slow
 
 
