@@ -14,7 +14,7 @@ import numpy as np
 
 from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
 from ._memory import check_memory, forms_dense_matrices
-from ._solvers import JACOBIAN_EVERY, LINEAR_SOLVERS
+from ._solvers import JACOBIAN_EVERY, LARGE_N, LINEAR_SOLVERS
 
 
 DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
@@ -65,12 +65,13 @@ def _fraction(text):
 def _add_noise(p):
     p.add_argument(
         "--noise",
-        choices=("cholesky", "lanczos"),
-        default="cholesky",
+        choices=("auto", "cholesky", "lanczos"),
+        default="auto",
         help="how a thermal step draws its Brownian displacements: the Cholesky factor of "
-        "the dense mobility (default), or its square root by the matrix-free Lanczos "
-        "iteration (faster from a few hundred bonds; with --scheme explicit it forms no "
-        "dense matrix)",
+        "the dense mobility, or its square root by the matrix-free Lanczos iteration "
+        f"(with --scheme explicit it forms no dense matrix); auto (default): Lanczos from "
+        f"{LARGE_N} bonds on, where it is as fast, or where --noise-tolerance or "
+        "--noise-max-iterations is given, else Cholesky",
     )
     p.add_argument(
         "--noise-tolerance",
@@ -87,6 +88,20 @@ def _add_noise(p):
         metavar="K",
         help="--noise lanczos: most mobility products per increment, >= 2 (default 40)",
     )
+
+
+def _choose(args) -> argparse.Namespace:
+    """`args` of `rodsde run` with `--noise auto` and `--linear-solver auto` decided by
+    the size of the rod (`LARGE_N`)."""
+    large = args.bonds >= LARGE_N
+    if args.noise == "auto":
+        options = args.noise_tolerance is not None or args.noise_max_iterations is not None
+        lanczos = args.thermal and (options or large)
+        args = argparse.Namespace(**{**vars(args), "noise": "lanczos" if lanczos else "cholesky"})
+    if args.linear_solver == "auto":
+        gmres = large and args.jacobian_every in (None, 1)
+        args = argparse.Namespace(**{**vars(args), "linear_solver": "gmres" if gmres else "lu"})
+    return args
 
 
 def _noise(args):
@@ -247,12 +262,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--linear-solver",
-        choices=LINEAR_SOLVERS,
-        default="lu",
+        choices=("auto", *LINEAR_SOLVERS),
+        default="auto",
         help="how the implicit solvers (zero temperature, and --scheme implicit) solve "
-        "their linear systems: a dense LU (default), or preconditioned GMRES with "
-        "matrix-free products (for long rods; a thermal run then forms no dense matrix "
-        "with --noise lanczos)",
+        "their linear systems: a dense LU, or preconditioned GMRES with matrix-free "
+        "products (a thermal run then forms no dense matrix with --noise lanczos); auto "
+        f"(default): GMRES from {LARGE_N} bonds on, where it is as fast, unless "
+        "--jacobian-every keeps the LU, else the LU",
     )
     _add_noise(run)
     run.add_argument(
@@ -722,8 +738,10 @@ def _sweep(args) -> int:
         compilation_cache=True,  # each worker's rodsde.compilation_cache_dir()
     )
     done, failed = int((ds["status"] == 1).sum()), int((ds["status"] == 2).sum())
+    skipped = int((ds["status"] == 3).sum())  # carried on from a failed or unfolded point
     if not args.quiet:
-        print(f"{done} done, {failed} failed of {spec.grid.size} points in {store} "
+        also = f", {skipped} skipped" if skipped else ""
+        print(f"{done} done, {failed} failed{also} of {spec.grid.size} points in {store} "
               f"({time.perf_counter() - wall:.0f} s)")  # fmt: skip
     if failed:
         print(f"rodsde sweep: {failed} points failed; their messages are in the variable "
@@ -736,6 +754,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "run":
+            args = _choose(args)
         if hasattr(args, "bonds"):
             dense = True  # checked before any JAX work, as `simulate` checks it
             if args.command == "run":

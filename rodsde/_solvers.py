@@ -35,6 +35,11 @@ Fig. 1(f) quick ramp folded at once (`benchmarks/jacobian_reuse.py`,
 
 
 LINEAR_SOLVERS = ("lu", "gmres")
+# From this many bonds on, the matrix-free methods cost no more than the dense ones on a
+# CPU: the Lanczos noise against the Cholesky factor (benchmarks/scaling.py) and GMRES
+# against the LU in both implicit solvers (benchmarks/implicit_large_n.py), each measured
+# to cross near N = 300. `rodsde run` chooses by it where its options say "auto".
+LARGE_N = 300
 
 
 def check_linear_solver(linear_solver: str, gmres_rtol: float) -> None:

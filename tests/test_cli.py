@@ -84,6 +84,13 @@ def test_cli_refuses_a_rod_too_large_for_memory(command, tmp_path):
         (["--thermal"], True),
         (["--thermal", "--noise", "lanczos"], True),
         (["--thermal", "--scheme", "explicit", "--noise", "lanczos"], False),
+        # auto: the dense methods below LARGE_N = 300 bonds, the matrix-free ones from it
+        (["--bonds", "299", "--thermal", "--scheme", "explicit"], True),
+        (["--bonds", "300", "--thermal", "--scheme", "explicit"], False),
+        (["--bonds", "300"], False),
+        (["--bonds", "300", "--thermal"], False),
+        (["--bonds", "300", "--thermal", "--noise", "cholesky"], True),
+        (["--bonds", "300", "--thermal", "--jacobian-every", "4"], True),
     ],
 )
 def test_cli_counts_dense_matrices_only_for_runs_that_form_them(flags, dense, monkeypatch):
@@ -97,7 +104,25 @@ def test_cli_counts_dense_matrices_only_for_runs_that_form_them(flags, dense, mo
 
     monkeypatch.setattr(cli, "check_memory", refuse)
     assert cli.main(["run", "--bonds", "12", *flags]) == 1
-    assert seen == [(12, dense)]
+    assert seen == [(int(flags[1]) if flags[:1] == ["--bonds"] else 12, dense)]
+
+
+@pytest.mark.parametrize(
+    "flags, noise, linear_solver",
+    [
+        (["--bonds", "30", "--thermal"], "cholesky", "lu"),
+        (["--bonds", "300", "--thermal"], "lanczos", "gmres"),
+        (["--bonds", "300"], "cholesky", "gmres"),  # no noise at zero temperature
+        (["--bonds", "30", "--thermal", "--noise-tolerance", "1e-3"], "lanczos", "lu"),
+        (["--bonds", "1000", "--thermal", "--jacobian-every", "4"], "lanczos", "lu"),
+        (["--bonds", "1000", "--noise", "cholesky", "--linear-solver", "lu"], "cholesky", "lu"),
+    ],
+)
+def test_auto_chooses_the_matrix_free_methods_for_long_rods(flags, noise, linear_solver):
+    from rodsde._cli import _choose
+
+    args = _choose(build_parser().parse_args(["run", *flags]))
+    assert (args.noise, args.linear_solver) == (noise, linear_solver)
 
 
 def test_cache_loader_noise_is_dropped_and_other_lines_pass(capfd):
@@ -112,7 +137,7 @@ def test_cache_loader_noise_is_dropped_and_other_lines_pass(capfd):
 def test_noise_options_parse_and_bad_values_are_refused_in_one_line(capsys):
     parser = build_parser()
     args = parser.parse_args(["run"])
-    assert (args.noise, args.noise_tolerance, args.noise_max_iterations) == ("cholesky", None, None)
+    assert (args.noise, args.noise_tolerance, args.noise_max_iterations) == ("auto", None, None)
     args = parser.parse_args(
         ["run", "--noise", "lanczos", "--noise-tolerance", "1e-3", "--noise-max-iterations", "20"]
     )
@@ -133,8 +158,9 @@ def test_noise_options_parse_and_bad_values_are_refused_in_one_line(capsys):
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--thermal", "--noise-tolerance", "1e-3"], "apply only to --noise lanczos"),
-        (["--thermal", "--noise-max-iterations", "20"], "apply only to --noise lanczos"),
+        (["--thermal", "--noise", "cholesky", "--noise-tolerance", "1e-3"], "apply only to"),
+        (["--thermal", "--noise", "cholesky", "--noise-max-iterations", "20"], "apply only to"),
+        (["--noise-tolerance", "1e-3"], "apply only to --noise lanczos"),
         (["--noise", "lanczos"], "--noise lanczos needs --thermal"),
     ],
 )
