@@ -241,6 +241,7 @@ from ._steady import (
     SteadyRun as SteadyRun,
     sweep as sweep,
 )
+from ._stiff_operator import StiffOperator as StiffOperator
 from ._store import open_sweep as open_sweep, SweepStore as SweepStore
 from ._sweep import (
     load_spec as load_spec,
@@ -250,6 +251,7 @@ from ._sweep import (
 )
 from ._terms import (
     AbstractRodDrift as AbstractRodDrift,
+    AbstractStiffTerm as AbstractStiffTerm,
     RodDrift as RodDrift,
     RodNoise as RodNoise,
 )

@@ -33,7 +33,11 @@ _BEADS_PER_BLOCK = 4  # couplings of the free-draining J reach three beads
 class StiffOperator(eqx.Module):
     """`scale` times the stiff Jacobian of `rod` at `positions` (from the local force
     `blocks`), seen from a frame turning at `frame_rotation` about x (rad/tau0), as
-    products (1/tau0 times `scale`)."""
+    products (1/tau0 times `scale`): what an `AbstractStiffTerm` returns, and what the
+    GMRES solves of `ChordKvaerno5` and `LinearlyImplicitEulerMaruyama` with
+    `linear_solver="gmres"` apply. Made by `StiffOperator.at(rod, t, y, scale,
+    frame_rotation)`; `mv(v)` is the product, `local_mv(v)` its free-draining (block
+    tridiagonal) part, from which the preconditioner is built."""
 
     rod: Rod
     positions: Float[Array, "beads 3"]

@@ -7,7 +7,6 @@ import pytest
 from jaxtyping import Array
 
 import rodsde as rs
-from rodsde._stiff_operator import StiffOperator
 from rodsde._terms import StepTimeDrift, StepTimeNoise
 
 from .helpers import random_configuration, random_rod
@@ -176,7 +175,7 @@ class _Probe(rs.AbstractRodDrift):
 
     def stiff_operator(self, t, y, args):
         rod = rs.Rod(n_bonds=2, bend_modulus=10.0, twist_modulus=20.0)
-        return StiffOperator.at(rod, t, rs.straight(rod), scale=t)
+        return rs.StiffOperator.at(rod, t, rs.straight(rod), scale=t)
 
     def axial_rotation(self, y_from, y_to):
         return jnp.sum(y_to - y_from)
@@ -212,3 +211,13 @@ def test_local_time_terms_are_the_terms_in_units_of_the_step(getkey):
     expected = t * jnp.sum(dw) * jnp.ones(2)
     np.testing.assert_allclose(local_noise.vf_prod(s, y, None, dw), expected, rtol=1e-14)
     np.testing.assert_allclose(local_noise.prod(local_noise.vf(s, y, None), dw), expected)
+
+
+def test_the_rod_drift_is_a_public_stiff_term():
+    # A user's own rod term can give the GMRES solvers its operator: the base class and
+    # the operator are public, and the rod's drift is one.
+    rod = rs.Rod(n_bonds=3, bend_modulus=10.0, twist_modulus=20.0, drive=1.0)
+    drift = rs.RodDrift(rod)
+    assert isinstance(drift, rs.AbstractStiffTerm) and issubclass(_Probe, rs.AbstractStiffTerm)
+    op = drift.stiff_operator(0.0, rs.arc(rod, 0.5), None)
+    assert isinstance(op, rs.StiffOperator)
