@@ -6,9 +6,7 @@ import os
 import pathlib
 import shutil
 
-import matplotlib as mpl
 import xarray as xr
-from matplotlib.animation import FFMpegWriter, PillowWriter
 
 from ._trajectory import read_trajectory
 from ._view import Scene
@@ -46,6 +44,8 @@ def ffmpeg_executable() -> str | None:
     """The ffmpeg program that MP4 movies are written with: matplotlib's
     `animation.ffmpeg_path` where it is found on the PATH, else the one that the
     `imageio-ffmpeg` package ships (if installed), else `None`."""
+    import matplotlib as mpl
+
     found = shutil.which(mpl.rcParams["animation.ffmpeg_path"])
     if found:
         return found
@@ -117,6 +117,9 @@ def animate(
         elif width % 2 or height % 2:
             raise ValueError(f"an MP4 needs an even width and height, got {width}x{height}")
     path.parent.mkdir(parents=True, exist_ok=True)
+    import matplotlib as mpl
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+
     if ffmpeg is not None:
         # H.264 in yuv420p plays in browsers and presentation software.
         with mpl.rc_context({"animation.ffmpeg_path": ffmpeg}):

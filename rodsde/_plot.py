@@ -5,11 +5,14 @@ selects a backend nor registers figures with pyplot's state.
 """
 
 import os
+from typing import TYPE_CHECKING
 
-import matplotlib as mpl
 import numpy as np
 import xarray as xr
-from matplotlib.figure import Figure
+
+
+if TYPE_CHECKING:
+    import matplotlib.figure
 
 
 __all__ = ["plot_run"]
@@ -20,12 +23,15 @@ def plot_run(
     path: str | os.PathLike | None = None,
     n_snapshots: int = 8,
     omega_c: float | None = None,
-) -> Figure:
+) -> "matplotlib.figure.Figure":
     """Snapshots (side and end views), R(t)/L, chi(t) and M(t) of a results dataset.
 
     Times are shown in tau0 (and in 1/omega_c if `omega_c` is given, in rad/tau0); saves
     to `path` when given. Returns the `matplotlib.figure.Figure`.
     """
+    import matplotlib as mpl  # here, not on import: most uses of the package draw nothing
+    from matplotlib.figure import Figure
+
     t = ds["time"].values
     pos = ds["positions"].values
     n_bonds = pos.shape[1] - 1

@@ -14,15 +14,16 @@ backend is never changed.
 
 import dataclasses
 import os
+from typing import TYPE_CHECKING
 
-import matplotlib as mpl
 import numpy as np
 import xarray as xr
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import PolyCollection
-from matplotlib.figure import Figure
 
 from ._trajectory import _attributes, director_series, omega_c_of, read_trajectory
+
+
+if TYPE_CHECKING:
+    import matplotlib.figure
 
 
 __all__ = ["render_frame", "view_basis", "VIEWS", "Scene"]
@@ -141,6 +142,12 @@ class Scene:
         x_max = float(f.r[..., 0].max())
         x_min = float(f.r[..., 0].min())
         self.axis_x = (min(x_min, 0.0) - 1.5, x_max + 2.0)
+
+        # matplotlib here, not on import: most uses of the package draw nothing
+        import matplotlib as mpl
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
 
         self.fig = fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
         FigureCanvasAgg(fig)
@@ -321,7 +328,7 @@ def render_frame(
     azimuth: float = 35.0,
     ribbon: bool = True,
     omega_c: float | None = None,
-) -> Figure:
+) -> "matplotlib.figure.Figure":
     """One frame of `rodsde.animate` as a figure: the rod in 3-D beside R/L, chi and M
     against time with a cursor at the frame's time.
 
