@@ -97,6 +97,18 @@ def _time_scale(unit: str, point: RunParameters) -> float:
     return 1.0 if unit == "tau0" else 1.0 / point.reduced().omega_c_theory
 
 
+def _steady_settings(protocol) -> None:
+    """The settings of a protocol that averages steady states (`rodsde.steady_point`):
+    `chunk_time`, `chunks`, `max_chunks`, `tolerance`, `saves_per_chunk`, `time_unit`."""
+    _positive("chunk_time", protocol.chunk_time)
+    _count("chunks", protocol.chunks)
+    if protocol.max_chunks is not None:
+        _count("max_chunks", protocol.max_chunks, protocol.chunks)
+    _positive("tolerance", protocol.tolerance)
+    _count("saves_per_chunk", protocol.saves_per_chunk)
+    _time_unit(protocol.time_unit)
+
+
 def _deterministic(name: str, point: RunParameters) -> None:
     if point.temperature != 0:
         raise ValueError(
@@ -408,13 +420,7 @@ class Ladder(AbstractProtocol):
                 f"param must be one of {', '.join(LADDER_PARAMETERS)}, got {self.param!r}."
             )
         object.__setattr__(self, "levels", tuple(check(self.param, v) for v in self.levels))
-        _positive("chunk_time", self.chunk_time)
-        _count("chunks", self.chunks)
-        if self.max_chunks is not None:
-            _count("max_chunks", self.max_chunks, self.chunks)
-        _positive("tolerance", self.tolerance)
-        _count("saves_per_chunk", self.saves_per_chunk)
-        _time_unit(self.time_unit)
+        _steady_settings(self)
         if self.restart_alpha is not None:
             check("alpha", self.restart_alpha)
             if self.param != "omega_ratio":

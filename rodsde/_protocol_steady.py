@@ -16,9 +16,8 @@ from ._parameters import RunParameters
 from ._protocol import (
     _count,
     _deterministic,
-    _positive,
+    _steady_settings,
     _time_scale,
-    _time_unit,
     AbstractProtocol,
     Output,
 )
@@ -111,13 +110,7 @@ class Steady(AbstractCarriedProtocol):
     kind = "steady"
 
     def __post_init__(self):
-        _positive("chunk_time", self.chunk_time)
-        _count("chunks", self.chunks)
-        if self.max_chunks is not None:
-            _count("max_chunks", self.max_chunks, self.chunks)
-        _positive("tolerance", self.tolerance)
-        _count("saves_per_chunk", self.saves_per_chunk)
-        _time_unit(self.time_unit)
+        _steady_settings(self)
         if self.onset_chunks is not None:
             _count("onset_chunks", self.onset_chunks)
         _count("settle_chunks", self.settle_chunks, 0)
