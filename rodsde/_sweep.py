@@ -655,8 +655,9 @@ def run_sweep(
                 except Exception as err:  # the task could not run (e.g. killed workers)
                     batch = [futures[future]] if spec.keeps_states else futures[future]
                     results = [(i, None, _error(err), {}, {}) for i in batch]
-                if not spec.keeps_states:  # a carried point's children may still need it
-                    future.release()
+                # A carried point's children are submitted already: the scheduler keeps its
+                # result for them while they wait.
+                future.release()
                 for index, outputs, error, meta, *carried in results:
                     carried = carried[0] if carried else {}
                     tick = time.perf_counter()
