@@ -57,14 +57,14 @@ _STEADY = {
     "transient": ("tau0", "discarded start of the averaged run"),
     "duration": ("tau0", "length of the averaged run"),
 }
+# The series of `rodsde.onset_summary` kept as the outputs `onset_<key>`.
 _ONSET = {
-    "onset_t": ("tau0", "time of the saved onset frame"),
-    "onset_x1": ("a", "lab x of the base bead at the saved onset frame"),
-    "onset_extension": ("1", "(x_end - x_base)/L at the saved onset frame"),
-    "onset_end_radius_over_length": ("1", "R/L at the saved onset frame"),
-    "onset_velocity": ("a/tau0", "base velocity at the saved onset frame"),
+    "t": ("tau0", "time of the saved onset frame"),
+    "x1": ("a", "lab x of the base bead at the saved onset frame"),
+    "extension": ("1", "(x_end - x_base)/L at the saved onset frame"),
+    "end_radius_over_length": ("1", "R/L at the saved onset frame"),
+    "velocity": ("a/tau0", "base velocity at the saved onset frame"),
 }
-_ONSET_KEYS = ("t", "x1", "extension", "end_radius_over_length", "velocity")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +146,9 @@ class Steady(AbstractCarriedProtocol):
                     (), "f8", "a/tau0", "blocking standard error of twirling_velocity"
                 ),
             )
-            out.update({k: Output(("onset_frame",), "f8", *v) for k, v in _ONSET.items()})
+            out.update(
+                {f"onset_{k}": Output(("onset_frame",), "f8", *v) for k, v in _ONSET.items()}
+            )
         return out
 
     def extra_dims(self):
@@ -154,11 +156,13 @@ class Steady(AbstractCarriedProtocol):
 
     def check_point(self, point):
         _deterministic("steady", point)
-        if self.initial is not None and len(self.initial) != point.rod().state_size:
-            raise ValueError(
-                f"initial has {len(self.initial)} values; the state at bonds = "
-                f"{point.bonds}, base = {point.base} has {point.rod().state_size}."
-            )
+        if self.initial is not None:
+            size = point.rod().state_size
+            if len(self.initial) != size:
+                raise ValueError(
+                    f"initial has {len(self.initial)} values; the state at bonds = "
+                    f"{point.bonds}, base = {point.base} has {size}."
+                )
 
     def run_from(self, point, state):
         rod = point.rod()
@@ -172,13 +176,13 @@ class Steady(AbstractCarriedProtocol):
         if self.onset_chunks is not None:
             out.update(fold_time=np.nan, twirling_velocity=np.nan)
             out.update(twirling_velocity_stderr=np.nan)
-            out.update({k: np.full(self.onset_frames, np.nan) for k in _ONSET})
+            out.update({f"onset_{k}": np.full(self.onset_frames, np.nan) for k in _ONSET})
             if from_shape:
                 series = run_until_folded(run, self.onset_chunks, self.settle_chunks)
                 onset = onset_summary(series, rod.n_bonds)
                 for key in ("fold_time", "twirling_velocity", "twirling_velocity_stderr"):
                     out[key] = onset[key]
-                for key in _ONSET_KEYS:
+                for key in _ONSET:
                     values = np.asarray(onset[key], dtype=float)
                     out[f"onset_{key}"][: len(values)] = values
         onset_steps = run.steps

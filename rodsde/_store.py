@@ -3,9 +3,9 @@
 Every output of the protocol is one array over the grid's dimensions (plus its own),
 chunked one point per chunk, so that writing a point touches only that point's chunk
 files. zarr writes each chunk file to a temporary name and renames it, and a point's
-`status` (0 pending, 1 done, 2 failed, 3 skipped) is written after all its other values: a process
-killed at any moment leaves each point either complete with `status` set, or with
-`status` 0, to be computed again. The store itself is made in a temporary directory and
+`status` (0 pending, 1 done, 2 failed, 3 skipped) is written after all its other
+values: a process killed at any moment leaves each point either complete with `status`
+set, or with `status` 0, to be computed again. The store itself is made in a temporary directory and
 renamed into place, so a store either exists whole or not at all. Only one process (the
 sweep's client) writes, and it holds the store's lock (`SweepStore.lock`) while it does.
 
@@ -14,8 +14,8 @@ Beside the outputs each point has `error` (the message of a failed point), `prov
 time on the worker) and `compile_s` (the XLA compilation inside that time); a
 `rodsde.Steady` sweep also keeps each point's `end_state` (the state vector the points
 carried on from it start from, NaN-padded to the longest) and `carries_on` (whether they
-run; a point whose start failed or left the branch is skipped). The sweep's spec and its hash
-are global attributes; a store is only continued by the same spec.
+run; a point whose start failed or left the branch is skipped). The sweep's spec and
+its hash are global attributes; a store is only continued by the same spec.
 """
 
 import contextlib
@@ -212,12 +212,13 @@ class SweepStore:
         since the one it carries on from failed or left the branch)."""
         self._finish(index, SKIPPED if skipped else FAILED, error, meta)
 
-    def end_state(self, index: tuple[int, ...], size: int) -> np.ndarray | None:
-        """The stored end state at `index` (its first `size` values), or `None` where the
-        points carried on from it are not to run."""
-        if not self._array("carries_on")[index]:
-            return None
+    def end_state(self, index: tuple[int, ...], size: int) -> np.ndarray:
+        """The stored end state at `index` (its first `size` values)."""
         return np.asarray(self._array("end_state")[index][:size])
+
+    def carries_on(self, index: tuple[int, ...]) -> bool:
+        """Whether the points carried on from the one at `index` are to run."""
+        return bool(self._array("carries_on")[index])
 
     def _finish(self, index, status, error, meta):
         self._array("error")[index] = error

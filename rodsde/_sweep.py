@@ -417,10 +417,11 @@ def compute(
     protocol: AbstractProtocol, points: list, cache: str | bool | None = None
 ) -> list[tuple]:
     """Run `protocol` at `points`, a list of (index, `RunParameters`); returns one
-    (index, outputs or None, error or None, meta) per point. A failure is returned,
-    not raised, so that one point cannot take the others of its batch down. `cache`:
-    the folder of the persistent compilation cache (`True`: this worker's
-    `rodsde.compilation_cache_dir()`), set on a worker's first call."""
+    (index, outputs or None, error or None, meta, {}) per point (the last is what a
+    carried point passes on, `compute_carried`). A failure is returned, not raised, so
+    that one point cannot take the others of its batch down. `cache`: the folder of the
+    persistent compilation cache (`True`: this worker's `rodsde.compilation_cache_dir()`),
+    set on a worker's first call."""
     record = _record(cache)
     start, compiled = time.perf_counter(), _WORKER["compile_s"]
     try:
@@ -431,13 +432,24 @@ def compute(
         outputs, error = None, _error(err)
     else:
         error = None
-    wall = (time.perf_counter() - start) / len(points)
-    meta = dict(
-        provenance=record, wall_s=wall, compile_s=(_WORKER["compile_s"] - compiled) / len(points)
-    )
+    meta = _meta(record, start, compiled, len(points))
     if outputs is None:
-        return [(points[0][0], None, error, meta)]
-    return [(index, out, None, meta) for (index, _), out in zip(points, outputs)]
+        return [(points[0][0], None, error, meta, {})]
+    return [(index, out, None, meta, {}) for (index, _), out in zip(points, outputs)]
+
+
+def _meta(record: dict, start: float, compiled: float, points: int = 1) -> dict:
+    """Provenance, run time and compile time per point of `points` run together since
+    `start` (`time.perf_counter`) and `compiled` (the worker's compile seconds then)."""
+    wall = (time.perf_counter() - start) / points
+    return dict(
+        provenance=record, wall_s=wall, compile_s=(_WORKER["compile_s"] - compiled) / points
+    )
+
+
+def _skipped(parent_status: int) -> str:
+    why = {DONE: "ended off the branch", FAILED: "failed"}.get(parent_status, "was skipped")
+    return f"skipped: the point it carries on from {why}"
 
 
 def compute_carried(
@@ -457,13 +469,8 @@ def compute_carried(
     if isinstance(parent, list):
         _, _, error, _, carried = parent[0]
         if error is not None or not carried.get("carries_on", False):
-            why = (
-                "was skipped"
-                if carried.get("skipped")
-                else ("failed" if error is not None else "ended off the branch")
-            )
-            reason = f"skipped: the point it carries on from {why}"
-            return [(index, None, reason, {}, dict(skipped=True))]
+            status = SKIPPED if carried.get("skipped") else (FAILED if error else DONE)
+            return [(index, None, _skipped(status), {}, dict(skipped=True))]
         state = carried["end_state"]
     record = _record(cache)
     start, compiled = time.perf_counter(), _WORKER["compile_s"]
@@ -473,12 +480,7 @@ def compute_carried(
         carried = dict(end_state=end_state, carries_on=bool(carries_on))
     except Exception as err:
         error = _error(err)
-    meta = dict(
-        provenance=record,
-        wall_s=time.perf_counter() - start,
-        compile_s=_WORKER["compile_s"] - compiled,
-    )
-    return [(index, outputs, error, meta, carried)]
+    return [(index, outputs, error, _meta(record, start, compiled), carried)]
 
 
 # ---- on the client --------------------------------------------------------------------
@@ -514,7 +516,7 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         yield client
 
 
-def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list, todo) -> list:
+def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list) -> list:
     """Order the `pending` points of a carried sweep parents first, record as skipped
     those whose parent is stored failed, skipped or off the branch (and not to be run
     again), and return the rest."""
@@ -531,11 +533,10 @@ def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list, todo) 
         if parent is None or parent in runs:
             out.append(i)
             continue
-        if status[parent] == DONE and st.end_state(parent, 0) is not None:
+        if status[parent] == DONE and st.carries_on(parent):
             out.append(i)
             continue
-        why = {DONE: "ended off the branch", FAILED: "failed"}.get(status[parent], "was skipped")
-        st.fail(i, f"skipped: the point it carries on from {why}", {}, skipped=True)
+        st.fail(i, _skipped(status[parent]), {}, skipped=True)
         runs.discard(i)
         status[i] = SKIPPED
     return out
@@ -615,7 +616,7 @@ def run_sweep(
             status = st.status()
             pending = [i for i in spec.grid.indices() if status[i] in todo]
             if spec.keeps_states:
-                pending = _skip_carried(spec, st, status, pending, todo)
+                pending = _skip_carried(spec, st, status, pending)
                 status = st.status()
             done, again = int((status == DONE).sum()), set(pending)
             failed = sum(
@@ -648,18 +649,16 @@ def run_sweep(
                         compilation_cache,
                         pure=False,
                     )
-                    futures[submitted[i]] = i
+                    futures[submitted[i]] = [i]
             for future in as_completed(futures):
                 try:
                     results = future.result()
                 except Exception as err:  # the task could not run (e.g. killed workers)
-                    batch = [futures[future]] if spec.keeps_states else futures[future]
-                    results = [(i, None, _error(err), {}, {}) for i in batch]
+                    results = [(i, None, _error(err), {}, {}) for i in futures[future]]
                 # A carried point's children are submitted already: the scheduler keeps its
                 # result for them while they wait.
                 future.release()
-                for index, outputs, error, meta, *carried in results:
-                    carried = carried[0] if carried else {}
+                for index, outputs, error, meta, carried in results:
                     tick = time.perf_counter()
                     if error is None:
                         st.write(index, outputs, meta, **carried)
