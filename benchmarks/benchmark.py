@@ -66,6 +66,9 @@ from numpy_model import np_forces, numpy_step, NumpyModel
 import rodsde as rs  # enables x64
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 N_BONDS = 30
 PERSISTENCE = 1e3
 OMEGA_RATIO = 1.2

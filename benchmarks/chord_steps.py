@@ -31,6 +31,9 @@ import rodsde as rs
 from rodsde._solve import _implicit_drift
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 ROOT = Path(__file__).resolve().parent.parent
 SOLVERS = {
     "newton": lambda tol: dfx.Kvaerno5(root_finder=optx.Newton(rtol=1e-2, atol=1e-2, kappa=1e-2)),

@@ -18,10 +18,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 from engine import lapack_floor_us
 
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 CHUNK = re.compile(r"^chunk (\d+)/\d+ .*\[(\d+) steps, ([0-9.]+) s")

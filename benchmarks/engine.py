@@ -44,6 +44,9 @@ from numpy_model import numpy_step, NumpyModel
 import rodsde as rs
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 N_BONDS, PERSISTENCE, OMEGA_RATIO, ARC = 30, 1e3, 1.2, 0.3
 
 

@@ -20,9 +20,13 @@ import os
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 ROOT = Path(__file__).resolve().parent.parent

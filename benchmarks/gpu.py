@@ -7,13 +7,14 @@ noise method in `--noise` (default cholesky and lanczos), batch in `--batches` (
 1, 64, 1024) and precision in `--dtypes` (default float64, float32), the best of
 `--repeats` solves of `--steps` steps, compilation excluded, as trajectory-steps/s.
 
-float32 runs in its own process with `jax_enable_x64` off. Whether it is safe is
-measured, not assumed: the deterministic part of the same `--steps` steps (k_BT = 0, one
-trajectory) in float32 and float64; `float32_drift_error` is the largest difference of
-the end positions over the largest displacement (float32 and float64 draw different
-normals from one key, so the noisy runs do not compare). For stiff rods the
-deterministic displacement per explicit step falls below float32's resolution of the
-bead positions (about 1e-7 L), so float32 is unsafe there whatever its speed.
+float32 runs in its own process, with `jax_enable_x64` off and `Rod(precision="float32")`.
+Whether it is safe is measured, not assumed: the deterministic part of the same
+`--steps` steps (k_BT = 0, one trajectory) in float32 and float64; `float32_drift_error`
+is the largest difference of the end positions over the largest displacement (float32
+and float64 draw different normals from one key, so the noisy runs do not compare).
+float32 positions resolve the bond lengths only to ~1e-7 N a, which the stiff stretching
+spring turns into velocity errors growing as N^2 (`tests/test_precision.py`), so float32
+is unsafe for long rods whatever its speed.
 
 Batch 1 runs one trajectory without vmap. Sizes whose dense matrices exceed the device
 memory for a batch are skipped with the reason. Writes `--out` (default
@@ -44,13 +45,12 @@ def _worker(args):
 
     import rodsde as rs
 
-    if args.dtype == "float32":
-        jax.config.update("jax_enable_x64", False)  # before any array is made
+    jax.config.update("jax_enable_x64", args.dtype == "float64")  # before any array is made
     device = jax.devices()[0]
     rows = []
     for n_bonds in args.sizes:
         params = rs.ReducedParameters.from_omega_ratio(n_bonds, PERSISTENCE, OMEGA_RATIO)
-        base_rod = rs.Rod.from_reduced(params, thermal=True)
+        base_rod = rs.Rod.from_reduced(params, thermal=True, precision=args.dtype)
         y0 = rs.arc(base_rod, ARC)
         dt = 0.5 * rs.max_stable_step(base_rod, y0)
         if args.ends:

@@ -47,6 +47,9 @@ from rodsde._solve import _FrameDrift
 from rodsde._stiff_operator import solve_shifted
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[30, 100, 300, 1000])

@@ -33,6 +33,9 @@ from engine import best
 import rodsde as rs
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 ROOT = Path(__file__).resolve().parent.parent
 N_BONDS, PERSISTENCE, OMEGA_RATIO, T_END = 30, 1e3, 1.2, 10.0
 STEPS = (1e-3, 5e-4, 2.5e-4)

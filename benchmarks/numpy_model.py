@@ -9,9 +9,13 @@ Reduced units throughout.
 
 import dataclasses
 
+import jax
 import numpy as np
 
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 @dataclasses.dataclass(frozen=True)

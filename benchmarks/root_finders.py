@@ -25,9 +25,13 @@ import time
 from pathlib import Path
 
 import diffrax as dfx
+import jax
 import optimistix as optx
 
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 ROOT = Path(__file__).resolve().parent.parent

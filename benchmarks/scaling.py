@@ -49,6 +49,9 @@ from engine import best
 import rodsde as rs
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 PERSISTENCE, OMEGA_RATIO, ARC = 1e3, 1.2, 0.3
 CASE = dict(
     persistence_ratio=PERSISTENCE, omega_ratio=OMEGA_RATIO, arc=ARC, base="clamped",

@@ -44,6 +44,9 @@ import numpy as np
 import rodsde as rs
 
 
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
+
+
 ROOT = Path(__file__).resolve().parent.parent
 HOLD, N_BONDS = 300, 10  # hold in units of 0.8/omega_c; N
 # L_p/L -> first level omega_0/omega_c: a few levels below the fold seen at that stiffness

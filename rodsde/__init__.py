@@ -1,11 +1,5 @@
 import importlib.metadata
 
-import jax
-
-
-# Stiff filaments need double precision: relaxation rates span six decades.
-jax.config.update("jax_enable_x64", True)
-
 from ._analysis import (
     exponential_rate as exponential_rate,
     first_crossing as first_crossing,

@@ -47,7 +47,7 @@ class StepBrownianPath(AbstractBrownianPath):
         return BrownianIncrement
 
     def step_index(self, t0) -> Array:
-        return jnp.round((t0 - self.origin) / self.dt).astype(jnp.int64)
+        return jnp.round((t0 - self.origin) / self.dt).astype(int)  # int32 in float32 programs
 
     def evaluate(self, t0, t1=None, left=True, use_levy=False) -> Float[Array, "..."]:
         del left

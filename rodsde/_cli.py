@@ -753,6 +753,9 @@ def _sweep(args) -> int:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # this program computes in float64
     try:
         if args.command == "run":
             args = _choose(args)

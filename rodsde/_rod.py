@@ -16,6 +16,7 @@ from ._layout import StateLayout
 from ._mechanics import elastic_forces, twist_rates
 from ._mobility import AbstractMobility, FreeDraining, RotnePrager
 from ._noise import AbstractNoiseMethod, CholeskyNoise
+from ._precision import check_precision
 from ._units import ReducedParameters
 from ._validate import finite, integer, nonnegative, positive
 
@@ -46,6 +47,11 @@ class Rod(eqx.Module):
     - `noise`: how the Brownian displacements are drawn, `CholeskyNoise()` (default,
       exact, dense) or `LanczosNoise(tolerance, max_iterations)` (matrix-free, for
       long filaments).
+
+    A rod computes in float64, which needs `jax.config.update("jax_enable_x64", True)`
+    at the start of the program (importing rodsde leaves the setting alone); the
+    keyword `precision="float32"`, with that setting off, asks for single precision
+    instead (unsafe for stiff rods: see `benchmarks/gpu.py`).
     """
 
     n_bonds: int = eqx.field(static=True)
@@ -77,7 +83,9 @@ class Rod(eqx.Module):
         frame: AbstractFrame | None = None,
         base: str | AbstractBase = "clamped",
         noise: AbstractNoiseMethod | None = None,
+        precision: str = "float64",
     ):
+        check_precision(precision)
         self.n_bonds = int(integer("n_bonds (N)", n_bonds, 2))
         self.base_condition = base_condition(base)
         self.bend_modulus = positive("bend_modulus (A)", bend_modulus, shape=None)

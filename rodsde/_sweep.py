@@ -35,6 +35,7 @@ import xarray as xr
 from ._compilation_cache import compilation_cache_dir, enable as enable_cache
 from ._grid import Grid
 from ._parameters import check
+from ._precision import float64
 from ._protocol import AbstractProtocol, Ladder, RunToStop, ThermalHold
 from ._protocol_growth import GrowthRun
 from ._protocol_ramp import ThermalRamp
@@ -110,11 +111,12 @@ class SweepSpec:
                 f"{param} is the ladder's parameter and cannot also be a grid axis or column."
             )
         seen = set()
-        for index in self.grid.indices():
-            point = self.grid.point(index)
-            if point not in seen:
-                seen.add(point)
-                self.protocol.check_point(point)
+        with float64():
+            for index in self.grid.indices():
+                point = self.grid.point(index)
+                if point not in seen:
+                    seen.add(point)
+                    self.protocol.check_point(point)
         if self.carry is not None:
             self._check_carry(varied)
             self.parents  # every point has one, or is a root
@@ -200,7 +202,8 @@ class SweepSpec:
         for i in self.grid.indices():
             p = self.grid.point(i)
             if (p.bonds, p.base) not in sizes:
-                sizes[p.bonds, p.base] = p.rod().state_size
+                with float64():
+                    sizes[p.bonds, p.base] = p.rod().state_size
         return sizes
 
     @property
@@ -425,7 +428,8 @@ def compute(
     record = _record(cache)
     start, compiled = time.perf_counter(), _WORKER["compile_s"]
     try:
-        outputs = protocol.run([p for _, p in points])
+        with float64():
+            outputs = protocol.run([p for _, p in points])
     except Exception as err:
         if len(points) > 1:  # find the one that fails
             return [r for point in points for r in compute(protocol, [point], cache)]
@@ -476,7 +480,8 @@ def compute_carried(
     start, compiled = time.perf_counter(), _WORKER["compile_s"]
     carried, outputs, error = {}, None, None
     try:
-        outputs, end_state, carries_on = protocol.run_from(point, state)
+        with float64():
+            outputs, end_state, carries_on = protocol.run_from(point, state)
         carried = dict(end_state=end_state, carries_on=bool(carries_on))
     except Exception as err:
         error = _error(err)

@@ -14,7 +14,12 @@ import os
 import time
 from collections.abc import Callable
 
+import jax
+
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 OUT = os.path.join("docs", "studies", "data")

@@ -131,6 +131,7 @@ _LOAD_IN_A_NEW_PROCESS = textwrap.dedent(
     from rodsde import _exported, _observables, _solve
 
     # the suite's settings, which are part of the key
+    jax.config.update("jax_enable_x64", True)
     jax.config.update("jax_numpy_dtype_promotion", "strict")
     jax.config.update("jax_numpy_rank_promotion", "raise")
     traced = []

@@ -196,8 +196,11 @@ def test_append_survives_sigkill(tmp_path, seed):
 
 _SIMULATION = """
 import os, signal
+import jax
 import rodsde as rs
 from rodsde import _io
+
+jax.config.update("jax_enable_x64", True)
 
 rod = rs.Rod(n_bonds=4, bend_modulus=3.0, twist_modulus=3.0, temperature=1.0, drive=2.0)
 config = rs.RunConfig(t_end=0.04, chunks=4, saves_per_chunk=2, dt=1e-3, seed=7)

@@ -105,9 +105,11 @@ import sys
 import matplotlib
 
 matplotlib.use("svg")
+import jax
 import numpy as np
 import rodsde as rs
 
+jax.config.update("jax_enable_x64", True)
 sys.path.insert(0, {root!r})
 from tests.helpers import whirling_rod, write_results
 

@@ -18,7 +18,12 @@ import math
 import os
 import time
 
+import jax
+
 import rodsde as rs
+
+
+jax.config.update("jax_enable_x64", True)  # rodsde computes in float64
 
 
 def main(argv=None):
