@@ -508,17 +508,40 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         return
     n = os.cpu_count() if workers is None else workers
     with (
+        _spawned_with(env if processes else {}),
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=processes,
             dashboard_address=None,
             silence_logs=logging.ERROR,
-            **({"env": env} if processes else {}),
         ) as cluster,
         Client(cluster) as client,
     ):
         yield client
+
+
+@contextlib.contextmanager
+def _spawned_with(env: dict):
+    """Start the local worker processes with `env` in their environment from the start.
+
+    A spawned worker imports the script that started the sweep again (as `__mp_main__`)
+    before Dask applies a nanny's `env`, so variables read when a library is imported
+    (`EQX_ON_ERROR` by Equinox, `TF_CPP_MIN_LOG_LEVEL` by XLA) would be missed by any
+    script that imports rodsde at its top, and Dask's `pre-spawn-environ` yields to a
+    variable already set (JAX sets `TF_CPP_MIN_LOG_LEVEL` on import). So this process's
+    environment holds `env` while the cluster runs (its workers are spawned, and
+    respawned, from it) and is restored when the cluster closes."""
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list) -> list:

@@ -456,3 +456,35 @@ omega_ratio = 1.1
     other = _carried(axes=both, carry={"external_force": 0.0, "omega_ratio": 1.1})
     assert one.hash != other.hash
     assert "carry" not in _carried(axes=both).to_dict()
+
+
+_WORKER_ENVIRONMENT = """
+import os
+import equinox  # at the top, as every script does: a spawned worker imports it again
+from rodsde._sweep import _client
+
+def seen():
+    import equinox._config
+    return equinox._config.EQX_ON_ERROR, os.environ.get("TF_CPP_MIN_LOG_LEVEL")
+
+if __name__ == "__main__":
+    before = {k: os.environ.get(k) for k in ("EQX_ON_ERROR", "TF_CPP_MIN_LOG_LEVEL")}
+    env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
+    with _client(1, None, 30.0, env, True) as client:
+        print(*client.submit(seen, pure=False).result())
+    print(before == {k: os.environ.get(k) for k in before})
+"""
+
+
+def test_local_workers_see_their_environment_when_their_libraries_are_imported(tmp_path):
+    # Equinox reads EQX_ON_ERROR on import, and the sweep's worker processes import the
+    # calling script again before Dask applies a nanny's env: without the variable at
+    # spawn their integrators keep host callbacks, which the compilation cache refuses.
+    script = tmp_path / "script.py"
+    script.write_text(_WORKER_ENVIRONMENT)
+    env = {k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"}
+    proc = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["nan", "3", "True"]
