@@ -137,7 +137,7 @@ def test_sliding_base_fold_agrees_with_the_propulsion_study():
     rod, params = _rod(30, base="axial")
     d = rs.bifurcation_diagram(rod)
     oc = params.omega_c_theory
-    lo, hi = ref["branch_unfolded_at"][1], ref["branch_lowest_folded"]
+    lo, hi = max(ref["branch_unfolded_at"]), ref["branch_lowest_folded"]
     folds = [f for f in d.whirling.folds() if f.extension < 0]
     assert len(folds) == 1 and lo * oc < folds[0].parameter < hi * oc
     assert folds[0].velocity > 0

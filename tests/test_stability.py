@@ -111,7 +111,7 @@ def test_critical_frequency_from_a_guess_is_the_same_root():
 def test_twist_jacobian_on_the_straight_shape_is_tridiagonal():
     # twirling_fixed_point builds it from three forward passes, which is exact only if
     # no twist angle reaches beyond its neighbours (off the root, both mobilities).
-    from rodsde._stability import _analysis_rod, _tridiagonal_jacobian
+    from rodsde._stability import _analysis_rod, _tridiagonal, _tridiagonal_seeds
 
     for hydro in (True, False):
         rod = _analysis_rod(_rod(7, hydro=hydro)[0])
@@ -124,8 +124,10 @@ def test_twist_jacobian_on_the_straight_shape_is_tridiagonal():
 
         full = jax.jacfwd(residual)(y0[idx])
         assert float(jnp.max(jnp.abs(jnp.diagonal(full, 1)))) > 0  # the coupling is there
+        seeds = jnp.asarray(_tridiagonal_seeds(len(idx)))
+        _, products = jax.vmap(lambda v, r=residual, p=y0[idx]: jax.jvp(r, (p,), (v,)))(seeds)
         np.testing.assert_allclose(
-            _tridiagonal_jacobian(residual, y0[idx]),
+            _tridiagonal(products, len(idx)),
             full,
             rtol=0,
             atol=1e-12 * float(jnp.max(jnp.abs(full))),
