@@ -518,6 +518,10 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         ) as cluster,
         Client(cluster) as client,
     ):
+        if processes and hasattr(os, "sched_setaffinity"):
+            from ._cores import CoreShare
+
+            client.register_plugin(CoreShare(n))
         yield client
 
 
@@ -595,7 +599,8 @@ def run_sweep(
     """Run every point of `spec` not yet in the store at `store` and return the whole
     sweep (`open_sweep`).
 
-    - `workers`: worker processes of the default `LocalCluster` (one thread each;
+    - `workers`: worker processes of the default `LocalCluster` (one thread each, each
+      process on its own share of the cores on Linux;
       default `os.cpu_count()`); `scheduler`: the address of an existing Dask scheduler
       to use instead (refused with a `ValueError` if it cannot be reached within
       `connect_timeout` s).

@@ -459,27 +459,31 @@ omega_ratio = 1.1
 
 
 _WORKER_ENVIRONMENT = """
-import os
+import json, os
 import equinox  # at the top, as every script does: a spawned worker imports it again
 from rodsde._sweep import _client
 
 def seen():
     import equinox._config
-    return equinox._config.EQX_ON_ERROR, os.environ.get("TF_CPP_MIN_LOG_LEVEL")
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return equinox._config.EQX_ON_ERROR, os.environ.get("TF_CPP_MIN_LOG_LEVEL"), cores
 
 if __name__ == "__main__":
     before = {k: os.environ.get(k) for k in ("EQX_ON_ERROR", "TF_CPP_MIN_LOG_LEVEL")}
     env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3"}
-    with _client(1, None, 30.0, env, True) as client:
-        print(*client.submit(seen, pure=False).result())
-    print(before == {k: os.environ.get(k) for k in before})
+    with _client(2, None, 30.0, env, True) as client:
+        workers = list(client.scheduler_info()["workers"])
+        runs = [client.submit(seen, pure=False, workers=[w]) for w in workers]
+        print(json.dumps(client.gather(runs)))
+    print(json.dumps(before == {k: os.environ.get(k) for k in before}))
 """
 
 
-def test_local_workers_see_their_environment_when_their_libraries_are_imported(tmp_path):
+def test_local_workers_get_their_environment_and_their_own_cores(tmp_path):
     # Equinox reads EQX_ON_ERROR on import, and the sweep's worker processes import the
     # calling script again before Dask applies a nanny's env: without the variable at
     # spawn their integrators keep host callbacks, which the compilation cache refuses.
+    # Each worker also keeps to its own core (where the OS lets a process choose).
     script = tmp_path / "script.py"
     script.write_text(_WORKER_ENVIRONMENT)
     env = {k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"}
@@ -487,4 +491,9 @@ def test_local_workers_see_their_environment_when_their_libraries_are_imported(t
         [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120
     )
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == ["nan", "3", "True"]
+    workers, restored = map(json.loads, proc.stdout.split("\n")[:2])
+    assert restored is True
+    assert [w[:2] for w in workers] == [["nan", "3"]] * 2
+    if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) >= 2:
+        (a,), (b,) = (w[2] for w in workers)
+        assert a != b
