@@ -513,7 +513,7 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
             n_workers=n,
             threads_per_worker=1,
             processes=processes,
-            dashboard_address=None,
+            dashboard_address=":0",  # any free port: None still binds 8787
             silence_logs=logging.ERROR,
         ) as cluster,
         Client(cluster) as client,

@@ -74,7 +74,7 @@ def cluster(cache):
 
     env = {"EQX_ON_ERROR": "nan", "TF_CPP_MIN_LOG_LEVEL": "3", "RODSDE_COMPILATION_CACHE": cache}
     with LocalCluster(
-        n_workers=1, threads_per_worker=1, dashboard_address=None, env=env, silence_logs=50
+        n_workers=1, threads_per_worker=1, dashboard_address=":0", env=env, silence_logs=50
     ) as cluster:
         yield cluster
 
