@@ -63,7 +63,7 @@ import jax.random as jr
 import numpy as np
 from numpy_model import np_forces, numpy_step, NumpyModel
 
-import rodsde as rs  # enables x64
+import rodsde as rs
 
 
 jax.config.update("jax_enable_x64", True)  # rodsde computes in float64

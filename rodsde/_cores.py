@@ -24,10 +24,13 @@ class CoreShare(WorkerPlugin):
 
     def __init__(self, workers: int):
         self.workers = workers
+        self.cores = sorted(os.sched_getaffinity(0))  # the client's, on the same machine
 
     def setup(self, worker):
-        cores = sorted(os.sched_getaffinity(0))
-        i = int(worker.name)
+        cores = self.cores
+        if not isinstance(worker.name, int):  # not one of LocalCluster's numbered workers
+            return
+        i = worker.name
         if self.workers <= len(cores):
             share = set(cores[i % self.workers :: self.workers])
         else:

@@ -40,6 +40,6 @@ def check_precision(precision: str) -> None:
 
 def float64() -> contextlib.AbstractContextManager:
     """A context in which this thread computes in float64 (`jax.enable_x64(True)`), for
-    the work rodsde does on a user's behalf: a sweep's points on its workers, and the
-    checks of a sweep's spec."""
+    the work rodsde does on a user's behalf: a sweep's points on its workers, the checks
+    of a sweep's spec, and the material frames of a saved trajectory."""
     return jax.enable_x64(True)

@@ -120,8 +120,9 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
     bit, but one loop computes both: each pass is one batch of `b` forward products of
     the drift, first the Newton iterations' three tridiagonal seeds (padded with zeros)
     and then the columns, `b` at a time. XLA compiles that one product instead of two
-    (the Newton's and the full Jacobian's): half the compile time, for 10-50 % more run
-    time."""
+    (the Newton's and the full Jacobian's): half the compile time (4.7 against 9.2 s at
+    N = 30, 100 and 300); the run time is 14 against 10 ms at N = 30, 1.1 against 1.7 s
+    at N = 300."""
     rod = _analysis_rod(rod)
     y0 = twirling_state(rod)
     size, idx = y0.shape[0], _twist_indices(rod)
@@ -129,14 +130,16 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
     chunks = -(-size // b)
     newton = np.zeros((b, size))
     newton[:3, idx] = _tridiagonal_seeds(idx.size)
-    columns = np.eye(chunks * b, size)
-    seeds = np.concatenate([np.tile(newton, (_NEWTON_ITERATIONS, 1)), columns])
-    seeds = jnp.asarray(seeds.reshape(_NEWTON_ITERATIONS + chunks, b, size))
 
     def one_pass(i, carry):
         y, jac = carry
+        # the columns' seeds are made here, not stored: (8 + chunks) b x size constants
+        # would make the program grow as N^2 (14 MB at N = 200)
+        first = (i - _NEWTON_ITERATIONS) * b
+        columns = (first + jnp.arange(b)[:, None] == jnp.arange(size)[None, :]).astype(y.dtype)
+        seeds = jnp.where(i < _NEWTON_ITERATIONS, jnp.asarray(newton, y.dtype), columns)
         drift, products = jax.vmap(lambda v: jax.jvp(lambda z: rod.drift(0.0, z), (y,), (v,)))(
-            seeds[i]
+            seeds
         )
 
         def newton_step(y, jac):
@@ -144,9 +147,7 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
             return y.at[idx].add(-jnp.linalg.solve(tri, drift[0, idx])), jac
 
         def store_columns(y, jac):
-            return y, jax.lax.dynamic_update_slice(
-                jac, products.T, (0, (i - _NEWTON_ITERATIONS) * b)
-            )
+            return y, jax.lax.dynamic_update_slice(jac, products.T, (0, first))
 
         return jax.lax.cond(i < _NEWTON_ITERATIONS, newton_step, store_columns, y, jac)
 

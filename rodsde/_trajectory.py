@@ -15,6 +15,7 @@ import xarray as xr
 
 from ._frames import AbstractFrame, LabFrame, material_frames, tangents, TransportFrame
 from ._io import open_results
+from ._precision import float64
 
 
 __all__ = ["read_trajectory", "drive_phase", "frame_of", "director_series", "omega_c_of"]
@@ -115,5 +116,6 @@ def director_series(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     reference frame (`rodsde.material_frames`)."""
     positions = np.asarray(ds["positions"].values, dtype=float)
     theta = np.asarray(ds["psi"].values, dtype=float) + drive_phase(ds)[:, None]
-    t, d1, d2 = _directors(frame_of(ds), positions, theta)
+    with float64():  # whatever the caller's JAX setting: angles reach 1e5 rad
+        t, d1, d2 = _directors(frame_of(ds), positions, theta)
     return theta, np.asarray(t), np.asarray(d1), np.asarray(d2)

@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 
@@ -12,7 +13,8 @@ import rodsde as rs
 
 def test_importing_rodsde_leaves_jax_settings_alone():
     script = "import jax, rodsde; print(jax.config.jax_enable_x64)"
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
 
@@ -37,6 +39,9 @@ def test_a_sweep_spec_checks_its_points_in_float64_whatever_the_setting():
     with jax.enable_x64(False):
         spec = rs.SweepSpec(grid, rs.Steady(1.0, 2), carry=dict(omega_ratio=1.0))
         size = spec.state_size
+        # a check that builds a rod: the one-line refusal is about the state, not the precision
+        with pytest.raises(ValueError, match="initial has 3 values"):
+            rs.SweepSpec(grid, rs.Steady(1.0, 2, initial=(0.0, 0.0, 0.0)))
     assert size == rs.RunParameters(bonds=6).rod().state_size
 
 

@@ -18,6 +18,21 @@ def test_fixed_point_is_stationary():
     np.testing.assert_allclose(rod.drift(0.0, y), 0.0, atol=1e-9 * params.omega)
 
 
+def test_stability_jacobian_is_the_jacobian_at_the_fixed_point():
+    # One loop of forward products does the Newton and then the columns: the same
+    # fixed point and the same matrix as the direct jacfwd there.
+    from rodsde._stability import _analysis_rod
+
+    rod, _ = _rod(5, omega_ratio=1.2)
+    lab = _analysis_rod(rod)
+    y = rs.twirling_fixed_point(lab)
+    idx = rod.layout.free_state
+    direct = jax.jit(jax.jacfwd(lambda z: lab.drift(0.0, z)))(y)[np.ix_(idx, idx)]
+    np.testing.assert_allclose(
+        rs.stability_jacobian(rod), direct, rtol=0, atol=1e-12 * float(jnp.abs(direct).max())
+    )
+
+
 @pytest.mark.slow  # the frames' agreement on the drift itself is in test_frames.py
 def test_spectrum_does_not_depend_on_reference_frame():
     # The lab and transport frames describe the same dynamics; near the x axis the

@@ -495,5 +495,5 @@ def test_local_workers_get_their_environment_and_their_own_cores(tmp_path):
     assert restored is True
     assert [w[:2] for w in workers] == [["nan", "3"]] * 2
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) >= 2:
-        (a,), (b,) = (w[2] for w in workers)
-        assert a != b
+        a, b = (set(w[2]) for w in workers)
+        assert a and b and a.isdisjoint(b)
