@@ -142,8 +142,9 @@ class SweepStore:
     @classmethod
     def check(cls, path: str | os.PathLike, spec) -> bool:
         """Whether a store for `spec` exists at `path` (`False`: nothing there yet).
-        Refuses, touching nothing, a path holding anything else or a store made by
-        another spec."""
+        Refuses, touching nothing, a path holding anything else, a store made by
+        another spec, or one made by an earlier version of the protocol without some of
+        its outputs (the spec's hash names the protocol's settings, not its outputs)."""
         path = os.fspath(path)
         if not os.path.exists(path) or (os.path.isdir(path) and not os.listdir(path)):
             return False
@@ -152,6 +153,13 @@ class SweepStore:
             raise ValueError(
                 f"{path} holds a sweep of another spec (hash {attrs.get('sweep_hash')}, "
                 f"this spec {spec.hash}); give another --store or remove it."
+            )
+        stored = set(zarr.open_group(path, mode="r").array_keys())
+        if missing := sorted(set(spec.protocol.outputs()) - stored):
+            raise ValueError(
+                f"{path} holds this sweep without the outputs {', '.join(missing)}, which "
+                f"this version of the {spec.protocol.kind} protocol also writes (the store "
+                "was made by an earlier version); give another --store or remove it."
             )
         return True
 

@@ -3,6 +3,7 @@ protocol's, and real processes hold, and are killed holding, the store's lock.""
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -160,6 +161,15 @@ def test_a_store_of_another_spec_is_refused_untouched(tmp_path):
         rs.run_sweep(rs.load_spec(spec_path), store)
     after = {p: open(p, "rb").read() for p in before}
     assert after == before and len(before) == sum(len(fs) for _, _, fs in os.walk(store))
+    # the same spec, stored by a version of its protocol without one of today's outputs
+    spec = rs.load_spec(spec_path)
+    older = tmp_path / "older.zarr"
+    rs.SweepStore.open_or_create(older, spec)
+    dropped = sorted(spec.protocol.outputs())[0]
+    shutil.rmtree(older / dropped)
+    with pytest.raises(ValueError, match=f"holds this sweep without the outputs {dropped},"):
+        rs.run_sweep(spec, older)
+    assert not (older / dropped).exists() and (older / "status").exists()
     (tmp_path / "plain").mkdir()
     (tmp_path / "plain" / "x.txt").write_text("mine")
     with pytest.raises(ValueError, match="exists and is not a sweep store"):
