@@ -82,6 +82,12 @@ def _tridiagonal(products, n: int):
     return jnp.zeros((n, n), products.dtype).at[rows, columns].set(values)
 
 
+def _twist_newton(psi, residual, products):
+    """One Newton step of the twist angles `psi` on the straight shape, from the twist
+    `residual` there and its products with `_tridiagonal_seeds` (3, bonds - 1)."""
+    return psi - jnp.linalg.solve(_tridiagonal(products, psi.shape[0]), residual)
+
+
 def _twist_indices(rod: Rod) -> np.ndarray:
     """Where psi_2 ... psi_N sit in the state (psi_1 is driven)."""
     return 3 * rod.n_beads + np.arange(1, rod.n_bonds)
@@ -106,7 +112,7 @@ def twirling_fixed_point(rod: Rod) -> Float[Array, " state"]:
 
     def newton(_, psi):
         _, products = jax.vmap(lambda v: jax.jvp(residual, (psi,), (v,)))(seeds)
-        return psi - jnp.linalg.solve(_tridiagonal(products, idx.size), residual(psi))
+        return _twist_newton(psi, residual(psi), products)
 
     return y0.at[idx].set(jax.lax.fori_loop(0, _NEWTON_ITERATIONS, newton, y0[idx]))
 
@@ -143,8 +149,7 @@ def stability_jacobian(rod: Rod) -> Float[Array, "dof dof"]:
         )
 
         def newton_step(y, jac):
-            tri = _tridiagonal(products[:3, idx], idx.size)
-            return y.at[idx].add(-jnp.linalg.solve(tri, drift[0, idx])), jac
+            return y.at[idx].set(_twist_newton(y[idx], drift[0, idx], products[:3, idx])), jac
 
         def store_columns(y, jac):
             return y, jax.lax.dynamic_update_slice(jac, products.T, (0, first))

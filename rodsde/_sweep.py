@@ -537,40 +537,26 @@ def _spawned_with(env: dict):
     variable already set (JAX sets `TF_CPP_MIN_LOG_LEVEL` on import). So this process's
     environment holds `env` while the cluster runs (its workers are spawned, and
     respawned, from it) and is restored when the cluster closes."""
-    with _SPAWNED_WITH:
-        if not _SPAWNED_WITH.holders:  # the first local sweep of this process keeps them
-            _SPAWNED_WITH.saved = {k: os.environ.get(k) for k in env}
-        _SPAWNED_WITH.holders += 1
+    with _ENV_LOCK:  # sweeps in several threads: the first keeps, the last restores
+        for k in env:
+            _ENV_SAVED.setdefault(k, os.environ.get(k))
+        _ENV_HOLDERS[0] += 1
         os.environ.update(env)
     try:
         yield
     finally:
-        with _SPAWNED_WITH:
-            _SPAWNED_WITH.holders -= 1
-            if not _SPAWNED_WITH.holders:  # the last one to close gives them back
-                for k, v in _SPAWNED_WITH.saved.items():
+        with _ENV_LOCK:
+            _ENV_HOLDERS[0] -= 1
+            if not _ENV_HOLDERS[0]:
+                for k, v in _ENV_SAVED.items():
                     if v is None:
                         os.environ.pop(k, None)
                     else:
                         os.environ[k] = v
+                _ENV_SAVED.clear()
 
 
-class _Holders:
-    """The local sweeps of this process that hold `_spawned_with`'s variables (sweeps in
-    several threads at once), and the caller's own values, given back by the last."""
-
-    def __init__(self):
-        self._lock = threading.Lock()
-        self.holders, self.saved = 0, {}
-
-    def __enter__(self):
-        self._lock.acquire()
-
-    def __exit__(self, *exc):
-        self._lock.release()
-
-
-_SPAWNED_WITH = _Holders()
+_ENV_LOCK, _ENV_SAVED, _ENV_HOLDERS = threading.Lock(), {}, [0]
 
 
 def _skip_carried(spec: SweepSpec, st: SweepStore, status, pending: list) -> list:
