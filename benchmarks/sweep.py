@@ -25,7 +25,7 @@ Wall times are `time.perf_counter` seconds; the load average before and after ea
 is recorded (other work on a shared machine slows everything). Results go to
 benchmarks/sweep.json.
 
-Usage: python benchmarks/sweep.py [--parts ramp scaling] [--cache DIR]
+Usage: python benchmarks/sweep.py [--parts ramp scaling full] [--cache DIR]
        [--out benchmarks/sweep.json]
 """
 
@@ -34,6 +34,7 @@ import json
 import math
 import os
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -84,6 +85,36 @@ def timed_sweep(spec, store, workers, cache) -> dict:
         states=ds.state.values.ravel().tolist() if "state" in ds else None,
         steps=ds.steps.values.ravel().tolist(),
         load_after=os.getloadavg(),
+    )
+
+
+def full_spec() -> rs.SweepSpec:
+    """The study's whole (omega, alpha) grid at N = 30, as `studies/fig1g_stability_diagram.py`
+    runs it."""
+    sys.path.insert(0, str(ROOT / "studies"))
+    import fig1g_stability_diagram as fig1g
+
+    params = rs.ReducedParameters.from_omega_ratio(N_BONDS, PERSISTENCE, 1.0)
+    chi_c = float(rs.critical_frequency(rs.Rod.from_reduced(params)).chi_c)
+    return fig1g.spec(N_BONDS, PERSISTENCE, fig1g.OMEGA_RATIOS, fig1g.ALPHAS, chi_c, 400.0)
+
+
+def scaling(spec, tmp, label, cache) -> dict:
+    """`spec` on 1 and then 2 workers, each into a fresh store."""
+    runs = []
+    for w in (1, 2):
+        load = os.getloadavg()
+        runs.append(timed_sweep(spec, os.path.join(tmp, f"{label}-w{w}.zarr"), w, cache))
+        runs[-1]["load_before"] = load
+    one, two = runs
+    grid = {k: list(v) for k, v in spec.grid.axes.items()}
+    return dict(
+        grid=dict(grid, bonds=N_BONDS),
+        points=len(one["steps"]),
+        runs=runs,
+        efficiency=one["wall_s"] / (2 * two["wall_s"]),
+        efficiency_points=one["points_s"] / (2 * two["points_s"]),
+        same_states=one["states"] == two["states"],
     )
 
 
@@ -153,10 +184,12 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cache", help="persistent compilation cache (default: a fresh one)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "sweep.json"))
-    p.add_argument("--parts", nargs="+", default=["ramp", "scaling"], choices=["ramp", "scaling"])
+    p.add_argument(
+        "--parts", nargs="+", default=["ramp", "scaling"], choices=["ramp", "scaling", "full"]
+    )
     args = p.parse_args(argv)
     previous = {}
-    if set(args.parts) != {"ramp", "scaling"} and os.path.exists(args.out):
+    if set(args.parts) != {"ramp", "scaling", "full"} and os.path.exists(args.out):
         with open(args.out) as f:
             previous = json.load(f)  # the part not run is kept
     result = dict(
@@ -181,34 +214,36 @@ def main(argv=None):
             result["fig1f_paper_estimate"] = paper_estimate(cost)
             result["load_ramp"] = os.getloadavg()
             save()
-        if "scaling" not in args.parts:
+        if not {"scaling", "full"} & set(args.parts):
             return
         warm = fig1g_spec([1.12], [2.5], t_max=20.0, name="warm-up")
         result["warm_up"] = timed_sweep(warm, os.path.join(tmp, "warm.zarr"), 1, cache)
         result["warm_up"]["note"] = "compiles the integrators into the cache"
         save()
-        spec = fig1g_spec(OMEGAS, ALPHAS)
-        runs = [timed_sweep(spec, os.path.join(tmp, f"w{w}.zarr"), w, cache) for w in (1, 2)]
-        one, two = runs
-        result["scaling"] = dict(
-            grid=dict(omega_ratio=OMEGAS, alpha=ALPHAS, bonds=N_BONDS),
-            runs=runs,
-            efficiency=one["wall_s"] / (2 * two["wall_s"]),
-            efficiency_points=one["points_s"] / (2 * two["points_s"]),
-            same_states=one["states"] == two["states"],
-        )
-        result["overhead"] = overhead(one)
+        if "scaling" in args.parts:
+            result["scaling"] = scaling(fig1g_spec(OMEGAS, ALPHAS), tmp, "sub", cache)
+            result["overhead"] = overhead(result["scaling"]["runs"][0])
+            save()
+        if "full" in args.parts:
+            result["scaling_full"] = scaling(full_spec(), tmp, "full", cache)
+            result["overhead_full"] = overhead(result["scaling_full"]["runs"][0])
         result["total_s"] = time.perf_counter() - tick
     save()
-    s, o = result["scaling"], result["overhead"]
-    e = result.get("fig1f_paper_estimate")  # absent when only the scaling part ran
-    print(
-        f"scaling: 1 worker {one['wall_s']:.0f} s, 2 workers {two['wall_s']:.0f} s, "
-        f"efficiency {s['efficiency']:.2f} (points only {s['efficiency_points']:.2f}); "
-        f"overhead {o['per_point_s'] * 1e3:.0f} ms per point = {100 * o['fraction']:.2f} %; "
-        + (f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.1f} h; " if e else "")
-        + f"load {result['load_after']}"
-    )
+    for key, part in (("scaling", "scaling"), ("scaling_full", "full")):
+        if part in args.parts:
+            s = result[key]
+            one, two = s["runs"]
+            print(
+                f"{part}: 1 worker {one['wall_s']:.0f} s, 2 workers {two['wall_s']:.0f} s, "
+                f"efficiency {s['efficiency']:.2f} (points only {s['efficiency_points']:.2f})"
+            )
+    o = result.get("overhead")
+    if o:
+        print(f"overhead {o['per_point_s'] * 1e3:.0f} ms per point = {100 * o['fraction']:.2f} %")
+    e = result.get("fig1f_paper_estimate")
+    if e and "ramp" in args.parts:
+        print(f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.1f} h")
+    print(f"load {result['load_after']}")
 
 
 if __name__ == "__main__":
