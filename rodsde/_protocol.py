@@ -71,6 +71,18 @@ class AbstractProtocol(abc.ABC):
 
     kind: str  # its name in a spec file
     batchable: bool = False  # whether points of equal shape can run as one vmapped batch
+    # Fields added after stores of the protocol were made: left out of the spec (and so of
+    # its hash) while at their defaults, so that those stores are continued.
+    added_fields: tuple[str, ...] = ()
+
+    def as_dict(self) -> dict:
+        """The protocol's fields as a spec holds them (`rodsde.SweepSpec.to_dict`)."""
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        return {
+            k: v
+            for k, v in dataclasses.asdict(self).items()
+            if not (k in self.added_fields and v == defaults[k])
+        }
 
     @abc.abstractmethod
     def outputs(self) -> dict[str, Output]:
@@ -392,6 +404,10 @@ class Ladder(AbstractProtocol):
       instead, at t = 0, from the arc of that angle with the twirling twist profile at
       its drive, since without noise a straight rod never leaves twirling; only on the
       first `restart_levels` levels (default: all).
+
+    A ladder is one point, written when its last level ends; a sweep over `param` of
+    `rodsde.Steady` points with `carry` (and `restart_twirling`) is the same continuation
+    with every level stored as it ends.
 
     Outputs along a dimension `level` (with the coordinate `param`): `state`
     (`rodsde.classify` of the mean extension and R/L), `chi` (rad/tau0), `torque`

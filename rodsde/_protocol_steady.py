@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import jax.numpy as jnp
 import numpy as np
 
+from ._observables import end_radius
 from ._parameters import RunParameters
 from ._protocol import (
     _count,
@@ -21,7 +22,7 @@ from ._protocol import (
     AbstractProtocol,
     Output,
 )
-from ._states import classify
+from ._states import classify, TWIRLING
 from ._steady import onset_summary, run_until_folded, steady_point, SteadyRun
 
 
@@ -67,6 +68,14 @@ _ONSET = {
 }
 
 
+def _state_of(rod, y) -> str:
+    """`rodsde.classify` of the state vector `y`."""
+    y = jnp.asarray(y, dtype=float)
+    r, _ = rod.unpack(y)
+    n = rod.n_bonds
+    return classify(float(r[-1, 0] - r[0, 0]) / n, float(end_radius(rod, y)) / n)
+
+
 @dataclasses.dataclass(frozen=True)
 class Steady(AbstractCarriedProtocol):
     """A zero-temperature steady state (`rodsde.SteadyRun`, `rodsde.steady_point`) at the
@@ -85,6 +94,11 @@ class Steady(AbstractCarriedProtocol):
     - `initial`: the state every point that is not carried on from another starts from,
       instead of its shape (e.g. an `end_state` of another sweep; its length must be
       the point's state size); such a point has no onset.
+    - `restart_twirling`: a point carried on from a twirling state (`rodsde.classify` of
+      that state's extension and R/L) starts from its own shape instead, with no onset:
+      without noise a straight rod never leaves twirling, so a sweep up in omega from a
+      small arc restarts from the arc at every level until one folds, and carries the
+      folded state on from there.
 
     Outputs: `state` (`rodsde.classify` of the mean extension and R/L), the means with
     their blocking standard errors `chi`, `torque`, `velocity` (and
@@ -107,15 +121,18 @@ class Steady(AbstractCarriedProtocol):
     settle_chunks: int = 0
     stop_unfolded: bool = False
     initial: tuple[float, ...] | None = None
+    restart_twirling: bool = False
     kind = "steady"
+    added_fields = ("restart_twirling",)
 
     def __post_init__(self):
         _steady_settings(self)
         if self.onset_chunks is not None:
             _count("onset_chunks", self.onset_chunks)
         _count("settle_chunks", self.settle_chunks, 0)
-        if not isinstance(self.stop_unfolded, bool):
-            raise ValueError(f"stop_unfolded must be true or false, got {self.stop_unfolded!r}.")
+        for name in ("stop_unfolded", "restart_twirling"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}.")
         if self.initial is not None:
             initial = np.asarray(self.initial, dtype=float)
             if initial.ndim != 1 or not np.all(np.isfinite(initial)):
@@ -170,6 +187,8 @@ class Steady(AbstractCarriedProtocol):
         from_shape = state is None and self.initial is None
         if state is None:
             state = self.initial
+        elif self.restart_twirling and _state_of(rod, state) == TWIRLING:
+            state = None  # from the point's own shape, with no onset
         y = point.initial_state(rod) if state is None else jnp.asarray(state, dtype=float)
         run = SteadyRun(rod, y, chunk_time, self.saves_per_chunk)
         out = {}

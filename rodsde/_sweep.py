@@ -218,7 +218,7 @@ class SweepSpec:
         return self._state_sizes[p.bonds, p.base]
 
     def to_dict(self) -> dict:
-        protocol = dict(kind=self.protocol.kind, **dataclasses.asdict(self.protocol))
+        protocol = dict(kind=self.protocol.kind, **self.protocol.as_dict())
         out = dict(name=self.name, batch=self.batch, grid=self.grid.as_dict(), protocol=protocol)
         if self.carry is not None:  # absent otherwise: the hashes of earlier stores hold
             out["carry"] = [[k, v] for k, v in self.carry.items()]  # in order

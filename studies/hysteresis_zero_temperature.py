@@ -3,10 +3,11 @@
 A clamped rod (N = 30, L_p/L = 1e3, C/A = 2, Rotne-Prager, no noise) is swept up in
 omega from twirling and swept down from the overwhirled state at the top, holding
 each level for `hold` (in units of 1 / chi_c) and continuing the state from level to
-level: one `rodsde.Ladder` through the levels up, then down, run as a sweep
-(`rodsde.run_sweep`, stored in `<out>/hysteresis_zero_temperature.zarr`). Without
-noise a straight rod never leaves twirling, so on the way up every level that starts
-twirling gets an initial arc of 0.02 rad (`restart_alpha`): the up sweep leaves
+level: two carried sweeps of `rodsde.Steady` points (`rodsde.run_sweep`, stored level
+by level in `<out>/hysteresis_zero_temperature_up.zarr` and `_down.zarr`), the down
+sweep starting from the up sweep's end state at the top. Without noise a straight rod
+never leaves twirling, so on the way up every level carried on from a twirling rod
+starts instead from an arc of 0.02 rad (`restart_twirling`): the up sweep leaves
 twirling at the first level where that arc grows into the fold within the hold, an
 upper bound that depends on the arc and the hold. The down sweep's end, where the
 overwhirled state unfolds, does not.
@@ -21,7 +22,7 @@ its linear value until the rod folds, instead of falling to zero at a finite
 amplitude as it would for a supercritical bifurcation.
 
     python studies/hysteresis_zero_temperature.py           # N = 30
-    python studies/hysteresis_zero_temperature.py --workers 1 --store /tmp/loop
+    python studies/hysteresis_zero_temperature.py --store /tmp/loop  # resumable
     python studies/hysteresis_zero_temperature.py --quick   # N = 10, few levels (tests)
 
 Writes hysteresis_zero_temperature.png and .json to --out.
@@ -35,18 +36,38 @@ import numpy as np
 import rodsde as rs
 
 
-def spec(n, persistence, up, down, hold, alpha=0.02) -> rs.SweepSpec:
-    """The loop as one point: a `rodsde.Ladder` from the arc of `alpha` at `up[0]`
-    through the levels `up`, then `down` (omega / omega_c of eq. 6), `hold` tau0 each in
-    four chunks; on the way up a level after a twirling one restarts from the arc."""
+def spec(n, persistence, levels, hold, direction, initial=None, alpha=0.02) -> rs.SweepSpec:
+    """One branch of the loop: the `levels` (omega / omega_c of eq. 6) as `rodsde.Steady`
+    points held `hold` tau0 each in four chunks, each carried on from the level before it
+    in the list. Up (`initial` None): from the arc of `alpha` at `levels[0]`, a level
+    carried on from a twirling rod restarting from the arc; down: from `initial`."""
     grid = rs.Grid(
-        axes=dict(bonds=[n]),
-        fixed=dict(persistence=persistence, omega_ratio=float(up[0]), alpha=alpha,
-                   shape="twirling_arc"),
+        axes=dict(omega_ratio=[float(r) for r in levels]),
+        fixed=dict(bonds=n, persistence=persistence, alpha=alpha, shape="twirling_arc"),
     )  # fmt: skip
-    levels = [float(r) for r in (*up, *down)]
-    ladder = rs.Ladder(levels, hold / 4, 4, restart_alpha=alpha, restart_levels=len(up))
-    return rs.SweepSpec(grid, ladder, name="hysteresis_zero_temperature")
+    steady = rs.Steady(
+        hold / 4, 4, initial=None if initial is None else tuple(float(v) for v in initial),
+        restart_twirling=initial is None,
+    )  # fmt: skip
+    name = f"hysteresis_zero_temperature_{direction}"
+    return rs.SweepSpec(grid, steady, name=name, carry={"omega_ratio": float(levels[0])})
+
+
+def _levels(ds, omega_c) -> list[dict]:
+    """The means at every level of a branch, in its order."""
+    return [
+        dict(
+            omega_ratio=float(lv.omega_ratio),
+            omega=float(lv.omega_ratio) * omega_c,
+            # a straight rod spinning about its axis has no crankshaft motion
+            chi=float(lv.chi) if lv.end_radius_over_length > 1e-3 else 0.0,
+            torque=float(lv.torque),
+            end_radius_over_length=float(lv.end_radius_over_length),
+            extension=float(lv.extension),
+            state=str(lv.state.values),
+        )
+        for lv in (ds.isel(omega_ratio=k) for k in range(ds.omega_ratio.size))
+    ]
 
 
 def growth_without_saturation(n, persistence, omega, t_end, samples=400):
@@ -82,22 +103,12 @@ def run(quick: bool, out: str, how: _common.Execution | None = None) -> dict:
         down = np.round(np.arange(1.16, 0.5999, -0.04), 3)
         hold, eps = 40.0 / chi_c, 0.05
     wall = time.perf_counter()
-    loop = spec(n, persistence, up, down, hold)
-    ds = _common.sweep(loop, out, loop.name, quick, how).isel(bonds=0)
-    levels = [
-        dict(
-            omega_ratio=r,
-            omega=r * omega_c,
-            # a straight rod spinning about its axis has no crankshaft motion
-            chi=float(lv.chi) if lv.end_radius_over_length > 1e-3 else 0.0,
-            torque=float(lv.torque),
-            end_radius_over_length=float(lv.end_radius_over_length),
-            extension=float(lv.extension),
-            state=str(lv.state.values),
-        )
-        for r, lv in zip(loop.protocol.levels, (ds.isel(level=k) for k in range(ds.level.size)))
-    ]
-    levels_up, levels_down = levels[: len(up)], levels[len(up) :]
+    up_sweep = spec(n, persistence, up, hold, "up")
+    ds_up = _common.sweep(up_sweep, out, up_sweep.name, quick, how)
+    top = ds_up.end_state.sel(omega_ratio=up[-1]).values
+    down_sweep = spec(n, persistence, down, hold, "down", initial=top)
+    ds_down = _common.sweep(down_sweep, out, down_sweep.name, quick, how)
+    levels_up, levels_down = _levels(ds_up, omega_c), _levels(ds_down, omega_c)
     # Subcriticality: growth from an initial arc just above the linear-stability omega_c.
     omega_eps = (1 + eps) * critical.omega_c
     gamma_linear, chi_linear = rs.growth_rate(

@@ -5,6 +5,8 @@ once for the module: a root at 1.6 omega_c that folds from its arc, the branch u
 and down to 1.0 and 0.6, where it unfolds, and 0.4 below it, which is then skipped.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -99,6 +101,41 @@ def test_a_sweep_of_steady_points_starts_from_a_given_state(carried):
     outputs, state, carries_on = spec.protocol.run_from(spec.grid.point((0,)), None)
     assert outputs["velocity"] == float(_at(carried, 2.0).velocity)
     assert carries_on and state.shape == (len(end),)
+
+
+def test_a_point_carried_on_from_a_twirling_state_can_restart_from_its_shape(carried):
+    # `restart_twirling`: from a twirling rod (the arc at 0.6, R/L = 0.025), the point at
+    # 1.0 starts from its own arc (the same run as from no state; without the option it
+    # differs); from the folded rod of the root, the point at 2.0 carries it on as
+    # without the option.
+    point = rs.RunParameters(
+        bonds=N, persistence=1e3, base="axial", shape="twirling_arc", alpha=0.05
+    )  # fmt: skip
+    restart = rs.Steady(CHUNK, 4, restart_twirling=True)
+    at = {r: dataclasses.replace(point, omega_ratio=r) for r in (0.6, 1.0, 2.0)}
+    twirling = np.asarray(at[0.6].initial_state(at[0.6].rod()))
+    out, _, _ = restart.run_from(at[1.0], twirling)
+    shape, _, _ = rs.Steady(CHUNK, 4).run_from(at[1.0], None)
+    carried_on, _, _ = rs.Steady(CHUNK, 4).run_from(at[1.0], twirling)
+    assert out["velocity"] == shape["velocity"] and out["chi"] == shape["chi"]
+    assert out["torque"] != carried_on["torque"]
+    out, _, _ = restart.run_from(at[2.0], _at(carried, ROOT).end_state.values)
+    assert out["velocity"] == float(_at(carried, 2.0).velocity)
+
+
+def test_options_added_later_leave_the_spec_and_its_hash_alone():
+    # A store made before `restart_twirling` existed is continued: at its default the
+    # field is not in the spec, and so not in its hash.
+    def spec(**extra):
+        protocol = dict(kind="steady", chunk_time=CHUNK, chunks=4, **extra)
+        return rs.SweepSpec.from_dict(
+            dict(axes=dict(omega_ratio=RATIOS), parameters=dict(bonds=N), protocol=protocol)
+        )
+
+    assert "restart_twirling" not in spec().to_dict()["protocol"]
+    assert spec(restart_twirling=False).hash == spec().hash
+    assert spec(restart_twirling=True).to_dict()["protocol"]["restart_twirling"] is True
+    assert spec(restart_twirling=True).hash != spec().hash
 
 
 @pytest.mark.parametrize(
