@@ -331,6 +331,8 @@ class ThermalHold(AbstractProtocol):
             raise ValueError(
                 f"the hold protocol is thermal: temperature must be > 0, got {point.temperature!r}."
             )
+        if self.scheme == "implicit" and self.dt is not None:  # else checked once it is chosen
+            jacobian_interval(point.rod(), self.jacobian_every, self.dt)
 
     def _member(self, point: RunParameters):
         rod = point.rod()
@@ -356,7 +358,12 @@ class ThermalHold(AbstractProtocol):
                 chunk_steps=steps // self.chunks,
                 save_every=every,
                 solver=thermal_solver(
-                    self.scheme, jacobian_interval(built[members[0]][0].rod, self.jacobian_every)
+                    self.scheme,
+                    jacobian_interval(
+                        built[members[0]][0].rod,
+                        self.jacobian_every,
+                        max(built[i][0].dt for i in members),
+                    ),
                 ),
                 stop=stop,
             )

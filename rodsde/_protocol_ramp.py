@@ -172,6 +172,14 @@ class ThermalRamp(AbstractProtocol):
                     f"the ramp protocol runs a rodsde.Ramp: {name} must be {value!r}, "
                     f"got {getattr(point, name)!r}."
                 )
+        if self.scheme == "implicit":
+            self.jacobian_every_at([self.ramp(point)])
+
+    def jacobian_every_at(self, ramps: Sequence[Ramp]) -> int:
+        """`rodsde.jacobian_interval` for `ramps` integrated together, at their largest
+        step."""
+        dt = max(r.dt / self.substeps(r) for r in ramps)
+        return jacobian_interval(ramps[0].rod(), self.jacobian_every, dt)
 
     def run(self, points):
         ramps = [self.ramp(p) for p in points]
@@ -181,9 +189,7 @@ class ThermalRamp(AbstractProtocol):
             save_every=self.save_every,
             substeps=[self.substeps(r) for r in ramps],
             stop=self.fold_stop(),
-            solver=thermal_solver(
-                self.scheme, jacobian_interval(ramps[0].rod(), self.jacobian_every)
-            ),
+            solver=thermal_solver(self.scheme, self.jacobian_every_at(ramps)),
             slots=self.slots,
         )
         return [self._reduce(r) for r in runs]

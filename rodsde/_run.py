@@ -306,7 +306,7 @@ def simulate(
         save_every = max(1, steps_per_chunk // config.saves_per_chunk)
         steps_per_chunk = save_every * math.ceil(steps_per_chunk / save_every)
         dt = chunk_time / steps_per_chunk
-        jacobian_every = jacobian_interval(rod, config.jacobian_every)
+        jacobian_every = jacobian_interval(rod, config.jacobian_every, dt)
         meta.update(
             solver=SCHEMES[config.scheme].__name__,
             jacobian_every=jacobian_every if config.scheme == "implicit" else None,

@@ -4,6 +4,8 @@ Times in tau0 = a^2 / (mu0 k_BT). Every solve takes the rod as a dynamic argumen
 sweep over omega, L_p/L or the external force reuses one compilation.
 """
 
+import math
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -128,11 +130,19 @@ def turning_frame_refusal(rod: Rod) -> str | None:
     return None
 
 
-def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
+# Largest thermal displacement of a free bead per step, sqrt(2 mu0 k_BT dt) (a), at which
+# a kept Jacobian was stable in every sample of `benchmarks/kept_jacobian_stability.py`.
+MAX_KEPT_JACOBIAN_DISPLACEMENT = 0.15
+
+
+def jacobian_interval(rod: Rod, jacobian_every: int | None = None, dt: float | None = None) -> int:
     """Steps the implicit scheme keeps its Jacobian for on `rod`: `jacobian_every`, or 1
     (a Jacobian every step) where it is `None`. More than 1 is refused for a rod whose
     dynamics is not invariant under rotations about x (`LabFrame`, intrinsic curvature;
-    see `turning_frame_refusal`), where the kept Jacobian cannot be turned exactly."""
+    see `turning_frame_refusal`), where the kept Jacobian cannot be turned exactly, and,
+    for a thermal rod stepped by `dt` (tau0), where a free bead moves by more than
+    `MAX_KEPT_JACOBIAN_DISPLACEMENT` a per step: there a Jacobian only a few steps old
+    amplifies errors that a fresh one damps (docs/solvers.md)."""
     if jacobian_every is None:
         return 1
     if jacobian_every > 1 and (why := turning_frame_refusal(rod)) is not None:
@@ -140,6 +150,17 @@ def jacobian_interval(rod: Rod, jacobian_every: int | None = None) -> int:
             f"jacobian_every must be 1 for this rod, got {jacobian_every}: "
             + why.replace("frame_rotation must be 0 for", "it is")
         )
+    temperature = float(rod.temperature)
+    if jacobian_every > 1 and dt is not None and temperature > 0:
+        moved = math.sqrt(2 * temperature * float(dt))
+        if moved > MAX_KEPT_JACOBIAN_DISPLACEMENT:
+            largest = MAX_KEPT_JACOBIAN_DISPLACEMENT**2 / (2 * temperature)
+            raise ValueError(
+                f"jacobian_every must be 1 at this step, got {jacobian_every}: a free bead "
+                f"moves by {moved:.3g} a per step (dt = {float(dt):.3g} tau0), and a kept "
+                f"Jacobian is stable up to {MAX_KEPT_JACOBIAN_DISPLACEMENT:g} a "
+                f"(dt <= {largest:.3g} tau0)."
+            )
     return jacobian_every
 
 

@@ -59,3 +59,18 @@ def test_bad_ramps_are_refused(fields, message):
 def test_a_point_a_ramp_cannot_run_is_refused(point, message):
     with pytest.raises(ValueError, match=f"the ramp protocol runs a rodsde.Ramp: {message}"):
         rs.SweepSpec(rs.Grid(fixed=point, axes={"seed": [0]}), rs.ThermalRamp(**RAMP, count=2))
+
+
+def test_a_kept_jacobian_is_refused_where_a_ramp_step_moves_the_beads_far():
+    # At L_p/L = 10 (N = 10) the step 0.8 / omega_c moves a free bead by 0.245 a; capped
+    # at 0.1 a by max_displacement, or at L_p/L = 1e3 (0.024 a), the kept Jacobian runs.
+    grid = rs.Grid(fixed=dict(POINT, persistence=10.0), axes={"seed": [0]})
+    kept = dict(RAMP, count=2, jacobian_every=4)
+    with pytest.raises(ValueError, match="jacobian_every must be 1 at this step, got 4: a free"):
+        rs.SweepSpec(grid, rs.ThermalRamp(**kept))
+    rs.SweepSpec(grid, rs.ThermalRamp(**kept, max_displacement=0.1))
+    stiff = rs.Grid(fixed=dict(POINT, persistence=1e3), axes={"seed": [0]})
+    assert (
+        rs.ThermalRamp(**kept).jacobian_every_at([rs.ThermalRamp(**kept).ramp(stiff.point((0,)))])
+        == 4
+    )

@@ -347,6 +347,19 @@ def test_jacobian_interval_is_one_unless_asked_and_refused_where_the_turn_is_not
         rs.jacobian_interval(lab, 4)
 
 
+def test_a_kept_jacobian_is_refused_where_a_thermal_step_moves_the_beads_far():
+    # benchmarks/kept_jacobian_stability.py: stable up to 0.14 a per step in every sample
+    params = rs.ReducedParameters.from_omega_ratio(10, 10.0, 1.0)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    dt = 0.8 / params.omega_c_theory  # 0.245 a per step
+    with pytest.raises(ValueError, match=r"got 4: a free bead moves by 0\.245 a per step"):
+        rs.jacobian_interval(rod, 4, dt)
+    assert rs.jacobian_interval(rod, 4, 0.1**2 / 2) == 4  # 0.1 a per step
+    assert rs.jacobian_interval(rod, 1, dt) == 1
+    cold = rs.Rod.from_reduced(params)
+    assert rs.jacobian_interval(cold, 4, dt) == 4  # no thermal displacement at T = 0
+
+
 def test_linear_solver_is_checked():
     with pytest.raises(ValueError, match="linear_solver"):
         rs.RunConfig(t_end=1.0, linear_solver="cg")
