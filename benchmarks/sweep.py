@@ -163,21 +163,47 @@ def ramp_cost(tmp, cache, levels=(2, 6), hold=890) -> dict:
 
 
 def paper_estimate(cost: dict, workers: int = 64) -> dict:
-    """Wall time of the paper's Fig. 1(f) on `workers` workers: one sweep per hold, one
-    after the other (as the study runs them), each ramp as long as its whole ramp (an
-    upper bound: a ramp stops one hold after its fold), every worker compiling once."""
-    out = []
-    for ramps, levels, hold in PAPER:
-        batch = math.ceil(ramps / workers)
-        tasks = math.ceil(ramps / batch)
-        rounds = math.ceil(tasks / workers)
-        per_step = cost["batch2_member_step_s"] if batch >= 2 else cost["batch1_member_step_s"]
-        steps = levels * hold
-        wall = rounds * batch * steps * per_step + cost["compile_s"]
-        out.append(dict(ramps=ramps, hold_steps=hold, batch=batch, tasks=tasks,
-                        steps_per_ramp=steps, wall_s=wall))  # fmt: skip
-    total = sum(o["wall_s"] for o in out)
-    return dict(workers=workers, sweeps=out, wall_s=total, wall_h=total / 3600)
+    """Wall time of the paper's Fig. 1(f) on `workers` workers, each ramp as long as its
+    whole ramp (an upper bound: a ramp stops one hold after its fold), every worker
+    compiling once: one sweep per hold, the holds' sweeps one after the other
+    (`sequential_s`) or together on one cluster, the longest first, each task going to
+    the first free worker (`wall_s`, as `rodsde.run_sweeps` runs them); with batches of
+    `ceil(ramps / workers)` ramps, and with batches of one (`batch1_s`)."""
+
+    def tasks(batched: bool) -> list[list[float]]:
+        out = []
+        for ramps, levels, hold in PAPER:
+            batch = math.ceil(ramps / workers) if batched else 1
+            per_step = cost["batch2_member_step_s"] if batch >= 2 else cost["batch1_member_step_s"]
+            out.append([batch * levels * hold * per_step] * math.ceil(ramps / batch))
+        return out
+
+    def together(sweeps) -> float:
+        free = [cost["compile_s"]] * workers
+        for duration in sorted((d for sweep in sweeps for d in sweep), reverse=True):
+            k = int(np.argmin(free))
+            free[k] += duration
+        return max(free)
+
+    def one_after_the_other(sweeps) -> float:
+        return sum(together([sweep]) for sweep in sweeps)
+
+    batched, single = tasks(True), tasks(False)
+    out = [
+        dict(ramps=ramps, hold_steps=hold, steps_per_ramp=levels * hold,
+             batch=math.ceil(ramps / workers), tasks=len(t), wall_alone_s=together([t]))
+        for (ramps, levels, hold), t in zip(PAPER, batched)
+    ]  # fmt: skip
+    wall = together(batched)
+    return dict(
+        workers=workers,
+        sweeps=out,
+        sequential_s=one_after_the_other(batched),
+        wall_s=wall,
+        wall_h=wall / 3600,
+        batch1_s=together(single),
+        batch1_h=together(single) / 3600,
+    )
 
 
 def main(argv=None):
@@ -242,7 +268,10 @@ def main(argv=None):
         print(f"overhead {o['per_point_s'] * 1e3:.0f} ms per point = {100 * o['fraction']:.2f} %")
     e = result.get("fig1f_paper_estimate")
     if e and "ramp" in args.parts:
-        print(f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.1f} h")
+        print(
+            f"paper Fig. 1(f) on 64 workers ~ {e['wall_h']:.2f} h (the holds one after the "
+            f"other {e['sequential_s'] / 3600:.2f} h; in batches of one {e['batch1_h']:.2f} h)"
+        )
     print(f"load {result['load_after']}")
 
 

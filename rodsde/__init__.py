@@ -240,6 +240,7 @@ from ._store import open_sweep as open_sweep, SweepStore as SweepStore
 from ._sweep import (
     load_spec as load_spec,
     run_sweep as run_sweep,
+    run_sweeps as run_sweeps,
     SweepProgress as SweepProgress,
     SweepSpec as SweepSpec,
 )

@@ -28,7 +28,7 @@ import time
 import tomllib
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import xarray as xr
@@ -46,7 +46,7 @@ from ._store import DONE, FAILED, open_sweep, PENDING, SKIPPED, SweepStore
 from ._validate import is_number
 
 
-__all__ = ["SweepSpec", "load_spec", "run_sweep", "SweepProgress"]
+__all__ = ["SweepSpec", "load_spec", "run_sweep", "run_sweeps", "SweepProgress"]
 
 PROTOCOLS = {p.kind: p for p in (RunToStop, ThermalHold, Ladder, ThermalRamp, GrowthRun, Steady)}
 CARRY_PARAMETERS = ("omega_ratio", "external_force")
@@ -369,8 +369,8 @@ class SweepProgress:
     """One finished point, passed to `run_sweep`'s `progress` callback: its `labels`
     (the varied parameters), `outcome` (the `state` output if there is one, else
     "done", or the error), the counts `done`, `failed` and `total`, the point's run time
-    on its worker `wall_s`, the time to write it `write_s`, and `elapsed` and `eta`
-    (s) of this run."""
+    on its worker `wall_s`, the time to write it `write_s`, `elapsed` and `eta` (s) of
+    this run, and the `sweep`'s name."""
 
     labels: dict
     outcome: str
@@ -382,6 +382,7 @@ class SweepProgress:
     write_s: float
     elapsed: float
     eta: float
+    sweep: str = ""
 
 
 # ---- on the workers -------------------------------------------------------------------
@@ -632,16 +633,55 @@ def run_sweep(
     The store is locked while this runs (`rodsde.SweepStore.lock`): a store another
     live process is writing is refused with a `RuntimeError`, before any cluster starts.
     """
+    (ds,) = run_sweeps(
+        [spec], [store], workers=workers, scheduler=scheduler, retry_failed=retry_failed,
+        progress=progress, connect_timeout=connect_timeout,
+        compilation_cache=compilation_cache, processes=processes,
+    )  # fmt: skip
+    return ds
+
+
+def run_sweeps(
+    specs: Sequence[SweepSpec],
+    stores: Sequence[str | os.PathLike],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retry_failed: bool = False,
+    progress: Callable[[SweepProgress], None] | None = None,
+    connect_timeout: float = 10.0,
+    compilation_cache: str | bool | None = None,
+    processes: bool = True,
+) -> list[xr.Dataset]:
+    """`run_sweep` for several sweeps at once, `specs[k]` into `stores[k]`, on one
+    cluster: the points of all of them are submitted together, those of an earlier spec
+    ahead of a later one's (so list the sweep of the longest points first), and a
+    worker that has finished one sweep's points takes the next sweep's instead of
+    waiting for the others. Returns the datasets in the order of `specs`. The options
+    are `run_sweep`'s; `SweepProgress.sweep` names the spec of each finished point.
+    Every store is locked and checked before the cluster starts."""
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}.")
-    with SweepStore.lock(store):
-        todo = (PENDING, FAILED, SKIPPED) if retry_failed else (PENDING,)
-        if SweepStore.check(store, spec):
-            status = SweepStore(store, spec).status()
-            if not np.isin(status, todo).any():
-                return open_sweep(store)
+    specs, stores = list(specs), [os.fspath(s) for s in stores]
+    if not specs or len(specs) != len(stores):
+        raise ValueError(
+            f"specs and stores must be as many, at least one; got {len(specs)} and {len(stores)}."
+        )
+    if len({os.path.abspath(s) for s in stores}) != len(stores):
+        raise ValueError("stores must be different paths, one per spec.")
+    todo = (PENDING, FAILED, SKIPPED) if retry_failed else (PENDING,)
+    with contextlib.ExitStack() as locks:
+        for store in stores:
+            locks.enter_context(SweepStore.lock(store))
+        complete = [
+            SweepStore.check(store, spec)
+            and not np.isin(SweepStore(store, spec).status(), todo).any()
+            for spec, store in zip(specs, stores)
+        ]
+        if all(complete):
+            return [open_sweep(store) for store in stores]
         # Checks inside compiled programs (`equinox.error_if`) run as host callbacks, and JAX
         # does not cache a program with callbacks on disk. With EQX_ON_ERROR=nan a failed
         # check poisons the state with NaN instead (the point then fails as non-finite), the
@@ -656,79 +696,101 @@ def run_sweep(
         with _client(workers, scheduler, connect_timeout, env, processes) as client:
             from distributed import as_completed
 
-            st = SweepStore.open_or_create(store, spec)
-            status = st.status()
-            pending = [i for i in spec.grid.indices() if status[i] in todo]
-            if spec.keeps_states:
-                pending = _skip_carried(spec, st, status, pending)
-                status = st.status()
-            done, again = int((status == DONE).sum()), set(pending)
-            failed = sum(
-                1 for i in spec.grid.indices() if status[i] in (FAILED, SKIPPED) and i not in again
-            )
-            total, computed, start = spec.grid.size, 0, time.perf_counter()
+            runs = [
+                _SweepRun(spec, store, todo)
+                for spec, store, done in zip(specs, stores, complete)
+                if not done
+            ]
             futures = {}
-            if not spec.keeps_states:
-                for batch in _batches(spec, pending):
-                    points = [(i, spec.grid.point(i)) for i in batch]
-                    futures[
-                        client.submit(compute, spec.protocol, points, compilation_cache, pure=False)
-                    ] = batch
-            else:
-                submitted = {}
-                for i in pending:  # parents before children
-                    parent = spec.parents[i]
-                    if parent is None:
-                        start_from = None
-                    elif parent in submitted:
-                        start_from = submitted[parent]
-                    else:
-                        start_from = st.end_state(parent, spec.state_size_at(parent))
-                    item = (i, spec.grid.point(i))
-                    submitted[i] = client.submit(
-                        compute_carried,
-                        spec.protocol,
-                        item,
-                        start_from,
-                        compilation_cache,
-                        pure=False,
-                    )
-                    futures[submitted[i]] = [i]
+            for k, run in enumerate(runs):
+                for future, indices in run.submit(client, compilation_cache, len(runs) - k):
+                    futures[future] = (run, indices)
             for future in as_completed(futures):
+                run, indices = futures[future]
                 try:
                     results = future.result()
                 except Exception as err:  # the task could not run (e.g. killed workers)
-                    results = [(i, None, _error(err), {}, {}) for i in futures[future]]
+                    results = [(i, None, _error(err), {}, {}) for i in indices]
                 # A carried point's children are submitted already: the scheduler keeps its
                 # result for them while they wait.
                 future.release()
-                for index, outputs, error, meta, carried in results:
-                    tick = time.perf_counter()
-                    if error is None:
-                        st.write(index, outputs, meta, **carried)
-                        done += 1
-                    else:
-                        st.fail(index, error, meta, skipped=carried.get("skipped", False))
-                        failed += 1
-                    write = time.perf_counter() - tick
-                    computed += 1
+                for result in results:
+                    report = run.record(*result)
                     if progress is not None:
-                        elapsed = time.perf_counter() - start
-                        left = len(pending) - computed
-                        state = (outputs or {}).get("state")
-                        progress(
-                            SweepProgress(
-                                labels=spec.grid.labels(index),
-                                outcome=error
-                                or ("done" if state is None or np.ndim(state) else str(state)),
-                                failed_point=error is not None,
-                                done=done,
-                                failed=failed,
-                                total=total,
-                                wall_s=meta.get("wall_s", math.nan),
-                                write_s=write,
-                                elapsed=elapsed,
-                                eta=elapsed / computed * left,
-                            )
-                        )
-        return open_sweep(store)
+                        progress(report)
+        return [open_sweep(store) for store in stores]
+
+
+class _SweepRun:
+    """One sweep of `run_sweeps` on the client: its store, the points to compute, and
+    the counts for the progress reports."""
+
+    def __init__(self, spec: SweepSpec, store: str, todo: tuple):
+        self.spec = spec
+        self.st = st = SweepStore.open_or_create(store, spec)
+        status = st.status()
+        pending = [i for i in spec.grid.indices() if status[i] in todo]
+        if spec.keeps_states:
+            pending = _skip_carried(spec, st, status, pending)
+            status = st.status()
+        self.pending = pending
+        again = set(pending)
+        self.done = int((status == DONE).sum())
+        self.failed = sum(
+            1 for i in spec.grid.indices() if status[i] in (FAILED, SKIPPED) and i not in again
+        )
+        self.computed, self.start = 0, time.perf_counter()
+
+    def submit(self, client, cache, priority: int) -> list[tuple]:
+        """Submit the pending points; returns (future, point indices) pairs."""
+        spec, out = self.spec, []
+        if not spec.keeps_states:
+            for batch in _batches(spec, self.pending):
+                points = [(i, spec.grid.point(i)) for i in batch]
+                future = client.submit(
+                    compute, spec.protocol, points, cache, pure=False, priority=priority
+                )
+                out.append((future, batch))
+            return out
+        submitted = {}
+        for i in self.pending:  # parents before children
+            parent = spec.parents[i]
+            if parent is None:
+                start_from = None
+            elif parent in submitted:
+                start_from = submitted[parent]
+            else:
+                start_from = self.st.end_state(parent, spec.state_size_at(parent))
+            submitted[i] = client.submit(
+                compute_carried, spec.protocol, (i, spec.grid.point(i)), start_from, cache,
+                pure=False, priority=priority,
+            )  # fmt: skip
+            out.append((submitted[i], [i]))
+        return out
+
+    def record(self, index, outputs, error, meta, carried) -> SweepProgress:
+        """Write one finished point to the store; returns its progress report."""
+        tick = time.perf_counter()
+        if error is None:
+            self.st.write(index, outputs, meta, **carried)
+            self.done += 1
+        else:
+            self.st.fail(index, error, meta, skipped=carried.get("skipped", False))
+            self.failed += 1
+        write = time.perf_counter() - tick
+        self.computed += 1
+        elapsed = time.perf_counter() - self.start
+        state = (outputs or {}).get("state")
+        return SweepProgress(
+            labels=self.spec.grid.labels(index),
+            outcome=error or ("done" if state is None or np.ndim(state) else str(state)),
+            failed_point=error is not None,
+            done=self.done,
+            failed=self.failed,
+            total=self.spec.grid.size,
+            wall_s=meta.get("wall_s", math.nan),
+            write_s=write,
+            elapsed=elapsed,
+            eta=elapsed / self.computed * (len(self.pending) - self.computed),
+            sweep=self.spec.name,
+        )

@@ -78,14 +78,20 @@ def sweep(spec, out: str, name: str, quick: bool, how: Execution | None = None, 
     processes keep their compiled programs in `rodsde.compilation_cache_dir()`, as the
     `rodsde` commands do. Points that failed are computed again; one that fails again
     raises, naming its error."""
+    return sweeps([spec], out, [name], quick, how, **kwargs)[0]
+
+
+def sweeps(specs, out: str, names, quick: bool, how: Execution | None = None, **kwargs):
+    """`sweep` for several specs run together on one cluster (`rodsde.run_sweeps`), the
+    first listed scheduled first; returns their datasets."""
     how = how or Execution()
     local = how.workers is None and how.scheduler is None
     threads = how.threads or (quick and local)
     folder = how.store or out
     os.makedirs(folder, exist_ok=True)
-    ds = rs.run_sweep(
-        spec,
-        os.path.join(folder, f"{name}.zarr"),
+    datasets = rs.run_sweeps(
+        specs,
+        [os.path.join(folder, f"{name}.zarr") for name in names],
         workers=1 if threads and how.workers is None else how.workers,
         scheduler=how.scheduler,
         retry_failed=True,
@@ -94,15 +100,16 @@ def sweep(spec, out: str, name: str, quick: bool, how: Execution | None = None, 
         progress=_progress,
         **kwargs,
     )
-    failed = ds.error.values[ds.status.values == 2]
-    if len(failed):
-        raise RuntimeError(f"{len(failed)} points of {name} failed, the first: {failed[0]}")
-    return ds
+    for name, ds in zip(names, datasets):
+        failed = ds.error.values[ds.status.values == 2]
+        if len(failed):
+            raise RuntimeError(f"{len(failed)} points of {name} failed, the first: {failed[0]}")
+    return datasets
 
 
 def _progress(p):
-    print(f"  [{p.done + p.failed}/{p.total}] {p.labels}: {p.outcome} ({p.wall_s:.1f} s)",
-          flush=True)  # fmt: skip
+    print(f"  {p.sweep} [{p.done + p.failed}/{p.total}] {p.labels}: {p.outcome} "
+          f"({p.wall_s:.1f} s)", flush=True)  # fmt: skip
 
 
 def protocol(args: argparse.Namespace) -> str:

@@ -5,14 +5,16 @@ at omega_0 below the transition; omega is raised by omega_c/100 (eq. 6) every ho
 `hold_steps` steps. omega* is the drive of the level during which the rod first folds
 over: the free end's extension (x_end - x_base)/L, averaged over `fold_window` saved
 frames, drops below `rodsde.FOLD_EXTENSION`. Each (L_p/L, seed) ramp is a point of a
-sweep (`rodsde.ThermalRamp`, `rodsde.run_sweep`, a store per hold); a batch of `slots`
-ramps shares one vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA /
+sweep (`rodsde.ThermalRamp`, a store per hold; the holds' sweeps run together on one
+cluster, `rodsde.run_sweeps`, the longest holds first); a batch of `slots` ramps
+shares one vmapped integrator (`LinearlyImplicitEulerMaruyama`, dt = DT_OMEGA /
 omega_c) on a worker, a slot whose rod has folded (and run `after_steps` more) taking
 the next ramp (`rodsde.run_ramps`). Units: a, tau0, 1/tau0, k_BT.
 
     python studies/fig1f_transition_frequency.py                    # N = 30, 4 stiffnesses
     python studies/fig1f_transition_frequency.py --quick            # N = 10 (tests)
-    python studies/fig1f_transition_frequency.py --paper-protocol --scheduler tcp://HOST:8786
+    python studies/fig1f_transition_frequency.py --paper-protocol --slots 1 \
+        --scheduler tcp://HOST:8786
 
 Writes fig1f_transition_frequency.png and .json to --out.
 """
@@ -127,20 +129,24 @@ def refine_for(config: Config, ratio: float) -> int:
 
 
 def run_jobs(config: Config, out: str, quick: bool, how: _common.Execution | None = None) -> list:
-    """Integrate every ramp of `config`, one sweep per hold, each until `after_steps`
-    after its fold or the end of its ramp: omega*, the per-level steady means and the
-    time series of each job (`rodsde.RampRun.summary`), in the order of `config.jobs`."""
-    done = {}
-    for hold in sorted({j.hold_steps for j in config.jobs}):
-        jobs = [j for j in config.jobs if j.hold_steps == hold]
-        columns = zip(*((j.persistence_ratio, j.omega_ratios[0], j.seed) for j in jobs))
+    """Integrate every ramp of `config`, one sweep per hold, all on one cluster (the
+    longest holds first), each ramp until `after_steps` after its fold or the end of
+    its ramp: omega*, the per-level steady means and the time series of each job
+    (`rodsde.RampRun.summary`), in the order of `config.jobs`."""
+    holds = sorted({j.hold_steps for j in config.jobs}, reverse=True)
+    jobs, specs = {}, []
+    for hold in holds:
+        jobs[hold] = [j for j in config.jobs if j.hold_steps == hold]
+        columns = zip(*((j.persistence_ratio, j.omega_ratios[0], j.seed) for j in jobs[hold]))
         points = dict(zip(("persistence", "omega_ratio", "seed"), map(list, columns)))
         fixed = dict(bonds=config.n_bonds, temperature=1.0, shape="twirling")
         grid = rs.Grid(points=points, fixed=fixed)
         name = f"fig1f_transition_frequency_hold{hold}"
-        spec = rs.SweepSpec(grid, ramp_protocol(config, hold), name=name, batch=config.slots)
-        ds = _common.sweep(spec, out, name, quick, how)
-        for job, r in zip(jobs, spec.protocol.ramp_runs(ds, grid)):
+        specs.append(rs.SweepSpec(grid, ramp_protocol(config, hold), name=name, batch=config.slots))
+    datasets = _common.sweeps(specs, out, [s.name for s in specs], quick, how)
+    done = {}
+    for hold, spec, ds in zip(holds, specs, datasets):
+        for job, r in zip(jobs[hold], spec.protocol.ramp_runs(ds, spec.grid)):
             done[job] = dict(r.summary(series=True), refine=r.substeps)
     return [done[j] for j in config.jobs]
 
@@ -285,10 +291,18 @@ def main(argv=None):
     parser.add_argument("--max-displacement", type=float, default=0.0,
                         help="largest thermal displacement of a bead per step (a); smaller "
                         "steps where needed, e.g. 0.1 (default off: dt = 0.8/omega_c)")  # fmt: skip
+    parser.add_argument("--slots", type=int, default=None,
+                        help="ramps integrated together on a worker (the vmapped batch; "
+                        "default the preset's, 32 with --paper-protocol; on a cluster with "
+                        "about as many workers as ramps, 1)")  # fmt: skip
     args = parser.parse_args(argv)
     protocol = _common.protocol(args)
+    if args.slots is not None and args.slots < 1:
+        parser.error(f"--slots must be an integer >= 1, got {args.slots}")
     try:
         config = dataclasses.replace(preset(protocol), max_displacement=args.max_displacement)
+        if args.slots is not None:
+            config = dataclasses.replace(config, slots=args.slots)
         refine_for(config, 1.0)  # checks it
     except ValueError as err:
         parser.error(str(err))

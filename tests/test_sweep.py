@@ -218,6 +218,33 @@ def test_a_killed_worker_does_not_stop_the_sweep(tmp_path):
     assert killed[0] in records and len(records) >= 2 and os.getpid() not in records
 
 
+def test_sweeps_run_together_on_one_cluster_each_into_its_store(tmp_path):
+    # Two sweeps of different grids on one cluster of two worker threads: the first
+    # listed runs first, and each dataset is the one run_sweep gives it alone.
+    first = dataclasses.replace(ECHO, protocol=Echo(delay=0.3), name="first")
+    grid = rs.Grid(axes={"omega_ratio": [1.2, 1.3]}, fixed={"alpha": 0.5})
+    second = rs.SweepSpec(grid, Echo(delay=0.3, frames=2), name="second")
+    stores = [tmp_path / "first.zarr", tmp_path / "second.zarr"]
+    reports = []
+    both = rs.run_sweeps([first, second], stores, workers=2, processes=False,
+                         progress=reports.append)  # fmt: skip
+    assert [r.sweep for r in reports] == ["first"] * 9 + ["second"] * 2
+    assert [r.total for r in reports] == [9] * 9 + [2] * 2 and reports[-1].done == 2
+    for spec, ds in zip((first, second), both):
+        alone = rs.run_sweep(spec, tmp_path / f"{spec.name}-alone.zarr", workers=1, processes=False)
+        for name in ("status", "value", "series", "state"):
+            assert ds[name].equals(alone[name]), name
+    # finished: nothing runs again, and no cluster starts
+    assert rs.run_sweeps([first, second], stores, workers=2, progress=reports.append)[1].equals(
+        both[1]
+    )
+    assert len(reports) == 11
+    with pytest.raises(ValueError, match="stores must be different paths"):
+        rs.run_sweeps([first, second], [stores[0], stores[0]])
+    with pytest.raises(ValueError, match="specs and stores must be as many"):
+        rs.run_sweeps([first, second], stores[:1])
+
+
 def test_a_failing_point_is_recorded_and_the_others_finish(tmp_path):
     # N = 100 000 needs ~1 TiB for its mobility: the worker refuses that point.
     grid = rs.Grid(axes={"bonds": [6, 100_000]})

@@ -10,6 +10,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+import rodsde as rs
+
 from .helpers import load_study
 
 
@@ -98,3 +100,20 @@ def test_fig1f_displacement_cap_refines_only_the_flexible_rods():
     limits = study.step_limits(capped)
     assert all(v["displacement"] <= 0.1 for v in limits.values())
     assert limits["10"]["refine"] == 6
+
+
+@pytest.mark.slow  # one compilation at N = 10, ~20 s
+def test_fig1f_runs_its_holds_together_each_into_its_store(tmp_path):
+    # Two stiff ramps of two levels, with holds of 100 and 200 steps: one sweep per hold,
+    # run together, the jobs returned in the config's order.
+    study = load_study("fig1f_transition_frequency")
+    jobs = study._jobs(10, 2, [(1000.0, 1.12)], 1, 100)
+    jobs += study._jobs(10, 2, [(1000.0, 1.12)], 1, 200, first_seed=5)
+    config = study.Config(jobs, 10, chunk_steps=100, save_every=5, slots=1, levels=2,
+                          after_steps=100, compute_omega_c=False)  # fmt: skip
+    done = study.run_jobs(config, str(tmp_path), quick=True)
+    assert [d["hold_steps"] for d in done] == [100, 200]
+    assert [d["seed"] for d in done] == [0, 5]
+    for hold in (100, 200):
+        store = tmp_path / f"fig1f_transition_frequency_hold{hold}.zarr"
+        assert (rs.open_sweep(store).status == 1).all()
