@@ -52,38 +52,51 @@ def critical(n, hydro, guess_ratio=None):
                 wall_s=time.perf_counter() - tick)  # fmt: skip
 
 
-def _resampled(rod, n, previous):
-    """Newton from the previous size's state resampled, with chi ~ N^-2 (chi / omega_c ~
-    1/N, as at small N; it steepens towards N^-2 at large N, where this guess is too
-    high); if it fails, through the size halfway (geometric mean)."""
-    m, last = previous
+def _chi_guess(n, history):
+    """chi at N = n from the sizes before it: chi ~ N^p with p the local exponent of the
+    last two (it steepens from about -2 at small N to -2.9 at N = 300), or p = -2 from
+    one."""
+    m, last = history[-1]
+    if len(history) < 2:
+        return last.chi * (m / n) ** 2
+    k, before = history[-2]
+    p = np.log(last.chi / before.chi) / np.log(m / k)
+    return last.chi * (n / m) ** p
+
+
+def _resampled(rod, n, history):
+    """Newton from the previous size's state resampled, with chi from `_chi_guess`; if it
+    fails, through the size halfway (geometric mean)."""
+    m, last = history[-1]
     try:
-        return rs.relative_equilibrium(rod, rs.resample_state(last.y, rod), last.chi * (m / n) ** 2)
+        return rs.relative_equilibrium(rod, rs.resample_state(last.y, rod), _chi_guess(n, history))
     except RuntimeError:
         mid = round((m * n) ** 0.5)
         if mid in (m, n):
             raise
         print(f"  N = {n}: Newton failed from N = {m}, going through N = {mid}", flush=True)
         between = rs.Rod.from_reduced(rs.ReducedParameters.from_omega_ratio(mid, 1e3, OMEGA))
-        return _resampled(rod, n, (mid, _resampled(between, mid, previous)))
+        return _resampled(rod, n, [*history, (mid, _resampled(between, mid, history))])
 
 
-def overwhirled(n, previous):
-    """The overwhirled relative equilibrium at OMEGA, and its fold if n <= FOLD_UP_TO."""
+def overwhirled(n, history):
+    """The overwhirled relative equilibrium at OMEGA, and its fold if n <= FOLD_UP_TO;
+    `history`: the (N, relative equilibrium) of the sizes before, in order."""
     tick = time.perf_counter()
     rod = rs.Rod.from_reduced(rs.ReducedParameters.from_omega_ratio(n, 1e3, OMEGA))
     oc = rs.ReducedParameters.from_omega_ratio(n, 1e3, 1.0).omega_c_theory
     bounds = (0.5 * oc, 1.25 * oc)
-    if previous is None:  # the stable branch above the fold, from the diagram
+    if not history:  # the stable branch above the fold, from the diagram
         w = rs.bifurcation_diagram(rod, bounds=bounds).whirling
         upper = np.flatnonzero((np.arange(len(w)) > w.folds()[0].index) & w.stable)
         i = upper[np.argmin(np.abs(w.values[upper] - OMEGA * oc))]
         re = rs.relative_equilibrium(rod, w.ys[i], w.chi[i])
     else:
-        re = _resampled(rod, n, previous)
+        re = _resampled(rod, n, history)
     row = dict(n_bonds=n, chi=re.chi, chi_over_omega_c=re.chi / oc, stable=re.stable,
                end_radius_over_length=re.end_radius / n, base_torque=re.base_torque,
-               newton_iterations=re.iterations, residual=re.residual)  # fmt: skip
+               newton_iterations=re.iterations, residual=re.residual,
+               chi_guess=_chi_guess(n, history) if history else None)  # fmt: skip
     if n <= FOLD_UP_TO:
         branch = rs.continuation(rod, re.y, chi0=re.chi, bounds=bounds, direction=-1,
                                  stop_on=("fold",), name="overwhirled")  # fmt: skip
@@ -98,14 +111,15 @@ def run(quick: bool, out: str) -> dict:
     sizes = [6, 10] if quick else [10, 20, 30, 60, 100, 150, 200, 300]
     free = [6] if quick else [10, 15, 20, 30, 40, 60, 80]
     wall = time.perf_counter()
-    rows, whirl, previous = [], [], None
+    rows, whirl, history = [], [], []
     for n in sizes:
         guess = rows[-1]["ratio"] if rows and n >= 60 else None
         rows.append(critical(n, True, guess))
         print(rows[-1], flush=True)
     for n in [10, 14] if quick else sizes:
         try:
-            previous, row = overwhirled(n, previous)
+            found, row = overwhirled(n, history)
+            history.append(found)
         except RuntimeError as err:  # Newton failed even through the sizes between
             print(f"N = {n}: {err}", flush=True)
             break
