@@ -33,6 +33,8 @@ from jaxtyping import ArrayLike, Float
 from ._branch_parameters import AbstractParameter, DriveFrequency
 from ._frames import TransportFrame
 from ._rod import Rod
+from ._solve import solve_deterministic
+from ._validate import is_number
 
 
 __all__ = ["RelativeEquilibrium", "relative_equilibrium", "co_rotating_spectrum"]
@@ -318,6 +320,7 @@ def relative_equilibrium(
     velocity0: float = 0.0,
     tol: float = 1e-10,
     max_iterations: int = 12,
+    relax_time: float = 0.0,
 ) -> RelativeEquilibrium:
     """Solve F(y, chi) = f(y) - chi x^ cross r = 0 with z_end = 0 for the state and
     the crankshaft frequency together, by Newton's method with the full Jacobian
@@ -333,6 +336,11 @@ def relative_equilibrium(
     - `velocity0`: a guess of V_par for an axial base (a/tau0).
     - `tol`, `max_iterations`: Newton's stopping test on the step (relative to the
       size of each unknown) and its limit.
+    - `relax_time` (tau0): first integrate `y0` for this long in the frame turning at
+      `chi0` (`rodsde.solve_deterministic`), so that the stiff stretch and twist modes
+      of a state made elsewhere relax before Newton; a few 1/omega_c is enough. From
+      another N's state resampled (`rodsde.resample_state`), Newton fails without it
+      for steps of N = 10 to 20 and 30 to 60, and converges with 10/omega_c.
 
     **Returns:** a `RelativeEquilibrium`; raises `RuntimeError` if Newton fails.
     """
@@ -341,8 +349,14 @@ def relative_equilibrium(
         raise ValueError(f"y0 must have shape ({rod.state_size},), got {y0.shape}.")
     if not np.isfinite(chi0):
         raise ValueError(f"chi0 must be finite (rad/tau0), got {chi0!r}.")
+    if not (is_number(relax_time) and relax_time >= 0):
+        raise ValueError(f"relax_time must be finite and >= 0 (tau0), got {relax_time!r}.")
     parameter = DriveFrequency()
-    problem = _Problem(rod, parameter, rotating=True)
+    problem = _Problem(rod, parameter, rotating=True)  # checks the rod
+    if relax_time > 0:
+        ts = jnp.array([0.0, float(relax_time)])
+        sol = solve_deterministic(rod, jnp.asarray(y0), ts, frame_rotation=chi0)
+        y0 = np.asarray(sol.ys[-1])
     p0 = float(parameter.value(rod))
     u = problem.canonical(problem.pack(y0, chi0, velocity0, p0), y0)
     fixed = np.zeros(problem.size)

@@ -7,8 +7,9 @@ Slender-body theory is the limit of a thin filament, so the ratio should approac
 N = L/a grows. With hydrodynamics the study also finds the overwhirled state at
 omega = 1.2 omega_c_theory as a relative equilibrium (`rodsde.relative_equilibrium`):
 from the bifurcation diagram at the smallest N, then at each N from the previous one
-resampled (`rodsde.resample_state`); and from there the fold of its branch, the lower
-end of the bistable window, by continuation down in omega (`rodsde.continuation`).
+resampled (`rodsde.resample_state`) and relaxed for 10/omega_c (`relax_time`); and from
+there the fold of its branch, the lower end of the bistable window, by continuation
+down in omega (`rodsde.continuation`).
 
     python studies/omega_c_convergence.py            # N = 10 ... 300
     python studies/omega_c_convergence.py --quick    # N = 6, 10 (free draining 6),
@@ -39,6 +40,7 @@ import rodsde as rs
 
 OMEGA = 1.2  # omega / omega_c_theory of the overwhirled state
 FOLD_UP_TO = 150  # the fold's continuation (~100 Jacobians) only up to this N
+RELAX = 10.0  # time (1/omega_c) a resampled state relaxes before Newton
 
 
 def critical(n, hydro, guess_ratio=None):
@@ -65,11 +67,14 @@ def _chi_guess(n, history):
 
 
 def _resampled(rod, n, history):
-    """Newton from the previous size's state resampled, with chi from `_chi_guess`; if it
-    fails, through the size halfway (geometric mean)."""
+    """Newton from the previous size's state resampled, with chi from `_chi_guess`, after
+    `RELAX` / omega_c in the turning frame (its stiff modes relax); if it fails, through
+    the size halfway (geometric mean)."""
     m, last = history[-1]
+    relax = RELAX / rs.ReducedParameters.from_omega_ratio(n, 1e3, 1.0).omega_c_theory
+    y = rs.resample_state(last.y, rod)
     try:
-        return rs.relative_equilibrium(rod, rs.resample_state(last.y, rod), _chi_guess(n, history))
+        return rs.relative_equilibrium(rod, y, _chi_guess(n, history), relax_time=relax)
     except RuntimeError:
         mid = round((m * n) ** 0.5)
         if mid in (m, n):

@@ -20,6 +20,7 @@ def test_bad_input_is_refused_with_one_line():
         (lambda: rs.relative_equilibrium(rod, y, np.nan), "chi0"),
         (lambda: rs.relative_equilibrium(rod, y, np.inf), "chi0"),
         (lambda: rs.relative_equilibrium(rod, y[:-1], 1.0), r"y0 must have shape \(27,\)"),
+        (lambda: rs.relative_equilibrium(rod, y, 1.0, relax_time=-1.0), "relax_time must be"),
     ]
     for kwargs, name in (
         (dict(base="free"), "base must be 'clamped' or 'axial'"),
@@ -79,6 +80,26 @@ def test_solution_does_not_depend_on_the_phase_of_the_guess(getkey):
     assert re.stable and re.residual < 1e-8 * float(at.drive(0.0))
     ev = rs.co_rotating_spectrum(at, re.y, re.chi)
     np.testing.assert_allclose(ev[:4], re.eigenvalues[:4], rtol=1e-8)
+
+
+@pytest.mark.slow  # a bifurcation diagram at N = 10 and two Newton solves at N = 20
+def test_a_resampled_state_converges_once_its_stiff_modes_have_relaxed():
+    # The overwhirled state at 1.2 omega_c of N = 10 resampled onto N = 20: Newton
+    # fails from it, and converges after 10 / omega_c in the turning frame, to the chi of
+    # the omega_c study (139.846 rad/tau0, found there through N = 14 and 17).
+    small, params = _rod(10, 1.2)
+    oc = params.omega_c_theory
+    w = rs.bifurcation_diagram(small, bounds=(0.5 * oc, 1.25 * oc)).whirling
+    upper = np.flatnonzero((np.arange(len(w)) > w.folds()[0].index) & w.stable)
+    i = upper[np.argmin(np.abs(w.values[upper] - 1.2 * oc))]
+    start = rs.relative_equilibrium(small, w.ys[i], w.chi[i])
+    rod, params = _rod(20, 1.2)
+    y = rs.resample_state(start.y, rod)
+    chi = start.chi / 4  # chi ~ N^-2
+    with pytest.raises(RuntimeError, match="Newton did not converge"):
+        rs.relative_equilibrium(rod, y, chi)
+    re = rs.relative_equilibrium(rod, y, chi, relax_time=10 / params.omega_c_theory)
+    assert re.chi == pytest.approx(139.84602817, rel=1e-8) and re.stable
 
 
 def test_drift_is_equivariant_under_rotations_about_x_in_the_transport_frame_only():
