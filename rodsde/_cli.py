@@ -15,6 +15,7 @@ import numpy as np
 from ._cli_view import add_parsers as _add_view_parsers, animate_command, export_command
 from ._memory import check_memory, forms_dense_matrices
 from ._solvers import JACOBIAN_EVERY, LARGE_N, LINEAR_SOLVERS
+from ._sweep import usable_cores
 
 
 DEFAULT_ALPHA = 0.02  # rad: initial arc angle of the default run, R/L ~ alpha/2 = 1 %
@@ -415,7 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         metavar="N",
-        help="worker processes of the local cluster, one thread each (default: one per core)",
+        help="worker processes of the local cluster, one thread each (default: one per core "
+        "this process may use)",
     )
     sweep.add_argument(
         "--scheduler",
@@ -722,7 +724,7 @@ def _sweep(args) -> int:
             )
 
     if not args.quiet:
-        where = args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} workers"
+        where = args.scheduler or f"a local cluster of {args.workers or usable_cores()} workers"
         print(f"rodsde sweep: {spec.grid.size} points ({' x '.join(map(str, spec.grid.shape))} "
               f"{', '.join(spec.grid.dims)}), {spec.protocol.kind} protocol, store {store}, "
               f"on {where}", flush=True)  # fmt: skip

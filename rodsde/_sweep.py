@@ -493,6 +493,14 @@ def compute_carried(
 # ---- on the client --------------------------------------------------------------------
 
 
+def usable_cores() -> int:
+    """The cores this process may run on: its affinity on Linux (a batch job's
+    allocation, a `taskset`), not the machine's count."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, timeout: float, env: dict, processes: bool):
     from distributed import Client, LocalCluster
@@ -508,7 +516,7 @@ def _client(workers: int | None, scheduler: str | None, timeout: float, env: dic
         with client:
             yield client
         return
-    n = os.cpu_count() if workers is None else workers
+    n = usable_cores() if workers is None else workers
     with (
         _spawned_with(env if processes else {}),
         LocalCluster(
@@ -613,7 +621,8 @@ def run_sweep(
 
     - `workers`: worker processes of the default `LocalCluster` (one thread each, each
       process on its own share of the cores on Linux;
-      default `os.cpu_count()`); `scheduler`: the address of an existing Dask scheduler
+      default one per core this process may use, its affinity on Linux: a batch job's
+      allocation, not the node's count); `scheduler`: the address of an existing Dask scheduler
       to use instead (refused with a `ValueError` if it cannot be reached within
       `connect_timeout` s).
     - `retry_failed`: compute the points recorded as failed again (default: keep them).

@@ -56,7 +56,9 @@ def parser(doc: str, paper: bool = False, sweep: bool = False) -> argparse.Argum
 
 
 def _sweep_options(p):
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument(
+        "--workers", type=int, help="local worker processes (default: one per usable core)"
+    )
     p.add_argument("--scheduler", help="address of a running Dask scheduler to use instead")
     p.add_argument("--store", help="folder of the sweeps' zarr stores (default: --out)")
     p.add_argument(

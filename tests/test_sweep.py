@@ -524,3 +524,16 @@ def test_local_workers_get_their_environment_and_their_own_cores(tmp_path):
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) >= 2:
         a, b = (set(w[2]) for w in workers)
         assert a and b and a.isdisjoint(b)
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="Linux affinity")
+def test_local_clusters_count_the_cores_this_process_may_use():
+    # A batch job's allocation (here one core, by affinity) sets the default number of
+    # local workers, not the machine's core count.
+    code = (
+        "import os; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+        "from rodsde._sweep import usable_cores; print(usable_cores(), os.cpu_count())"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    used, machine = map(int, out.stdout.split())
+    assert used == 1 and machine == os.cpu_count()
