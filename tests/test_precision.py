@@ -1,3 +1,4 @@
+import dataclasses
 import os
 import subprocess
 import sys
@@ -55,6 +56,34 @@ def _drift(n_bonds, precision, y=None):
 
 def _relative(a, b):
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Dtype(rs.AbstractCarriedProtocol):
+    """Each point returns the dtype of a new float array where it runs."""
+
+    kind = "dtype"
+
+    def outputs(self):
+        return dict(dtype=rs.Output((), "str", "1", "dtype of jnp.zeros(())"))
+
+    def extra_dims(self):
+        return {}
+
+    def run_from(self, point, state):
+        return dict(dtype=str(jnp.zeros(()).dtype)), np.zeros(3), True
+
+
+def test_sweep_points_run_in_float64_whatever_the_workers_setting():
+    # compute and compute_carried are what a Dask worker runs for each point.
+    from rodsde._sweep import compute, compute_carried
+
+    item = ((0,), rs.RunParameters(bonds=6))
+    with jax.enable_x64(False):
+        ((_, plain, _, _, _),) = compute(_Dtype(), [item])
+        ((_, carried, _, _, _),) = compute_carried(_Dtype(), item, None)
+        assert str(jnp.zeros(()).dtype) == "float32"
+    assert plain["dtype"] == carried["dtype"] == "float64"
 
 
 def test_float32_arithmetic_is_sound_but_float32_positions_are_not_for_long_rods():
