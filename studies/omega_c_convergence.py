@@ -39,7 +39,7 @@ import rodsde as rs
 
 
 OMEGA = 1.2  # omega / omega_c_theory of the overwhirled state
-FOLD_UP_TO = 150  # the fold's continuation (~100 Jacobians) only up to this N
+FOLD_UP_TO = 300  # the fold's continuation (16-44 points, up to ~200 Jacobians) up to this N
 RELAX = 10.0  # time (1/omega_c) a resampled state relaxes before Newton
 
 
