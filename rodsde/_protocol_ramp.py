@@ -172,7 +172,7 @@ class ThermalRamp(AbstractProtocol):
                     f"the ramp protocol runs a rodsde.Ramp: {name} must be {value!r}, "
                     f"got {getattr(point, name)!r}."
                 )
-        if self.scheme == "implicit":
+        if self.scheme == "implicit" and self.jacobian_every not in (None, 1):
             self.jacobian_every_at([self.ramp(point)])
 
     def jacobian_every_at(self, ramps: Sequence[Ramp]) -> int:

@@ -12,7 +12,6 @@ from collections.abc import Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from ._observables import end_radius
 from ._parameters import RunParameters
 from ._protocol import (
     _count,
@@ -22,6 +21,7 @@ from ._protocol import (
     AbstractProtocol,
     Output,
 )
+from ._relative_equilibrium import point_observables
 from ._states import classify, TWIRLING
 from ._steady import onset_summary, run_until_folded, steady_point, SteadyRun
 
@@ -70,10 +70,8 @@ _ONSET = {
 
 def _state_of(rod, y) -> str:
     """`rodsde.classify` of the state vector `y`."""
-    y = jnp.asarray(y, dtype=float)
-    r, _ = rod.unpack(y)
-    n = rod.n_bonds
-    return classify(float(r[-1, 0] - r[0, 0]) / n, float(end_radius(rod, y)) / n)
+    p = point_observables(rod, y)
+    return classify(p["extension"], p["end_radius"] / rod.n_bonds)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,10 +2,12 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jax.random as jr
 import numpy as np
 import pytest
 
 import rodsde as rs
+from rodsde._solve import MAX_KEPT_JACOBIAN_DISPLACEMENT
 
 from .helpers import random_configuration, random_rod, thermal_steps
 
@@ -436,3 +438,40 @@ def test_gmres_steps_are_the_lu_steps(ratio):
 def test_linear_solver_settings_are_checked(kwargs, message):
     with pytest.raises(ValueError, match=message):
         rs.LinearlyImplicitEulerMaruyama(**kwargs)
+
+
+def _kept_jacobian_radius(n, persistence, kept, steps=300):
+    """Largest spectral radius of I + dt (I - dt J_0)^-1 J on a thermal trajectory at the
+    Fig. 1(f) step 0.8 / omega_c, J_0 taken `kept` steps before J, and with J_0 = J."""
+    params = rs.ReducedParameters.from_omega_ratio(n, persistence, 0.9)
+    rod = rs.Rod.from_reduced(params, thermal=True)
+    dt = 0.8 / params.omega_c_theory
+    y0 = rs.twirling_state(rod, rs.arc(rod, 1e-3))
+    ys = np.asarray(
+        rs.solve_thermal(
+            rod, y0, 0.0, steps, dt, jr.PRNGKey(2), solver=rs.LinearlyImplicitEulerMaruyama()
+        ).ys
+    )
+    eye = np.eye(rod.state_size)
+
+    def radius(j0, j):
+        return np.max(np.abs(np.linalg.eigvals(eye + dt * np.linalg.solve(eye - dt * j0, j))))
+
+    kept_r, fresh_r = [], []
+    for s in range(steps // 2, steps - kept, 5):
+        j0, j = (np.asarray(rs.stiff_jacobian(rod, 0.0, jnp.asarray(ys[i]))) for i in (s, s + kept))
+        kept_r.append(radius(j0, j))
+        fresh_r.append(radius(j, j))
+    return max(kept_r), max(fresh_r), rs.thermal_displacement(dt)
+
+
+@pytest.mark.slow  # two thermal runs and ~120 small eigensolves at N = 10
+def test_a_kept_jacobian_is_stable_at_small_thermal_steps_and_not_at_large_ones():
+    # benchmarks/kept_jacobian_stability.py, the reason for jacobian_interval's bound:
+    # at 0.024 a per step (L_p/L = 1e3) a Jacobian 7 steps old damps like a fresh one;
+    # at 0.245 a (L_p/L = 10) it amplifies errors that a fresh one does not (radius 3.2
+    # against 1.02 here; asserted 0.5 apart)
+    kept, fresh, moved = _kept_jacobian_radius(10, 1e3, 7)
+    assert moved < MAX_KEPT_JACOBIAN_DISPLACEMENT and kept < fresh + 1e-3
+    kept, fresh, moved = _kept_jacobian_radius(10, 10.0, 7)
+    assert moved > MAX_KEPT_JACOBIAN_DISPLACEMENT and kept > fresh + 0.5
